@@ -1,0 +1,30 @@
+"""Compatibility shims for the pinned jax / brax pair.
+
+brax 0.14.2 calls `jax.device_put_replicated`, which jax 0.10 removed. The
+shim restores it with the documented replacement: stack one copy per device
+and place the stack with a NamedSharding over a 1-D mesh, so shard i lives on
+device i and `jax.pmap` consumes it as before.
+"""
+
+import jax
+import numpy as np
+
+
+def device_put_replicated(x, devices):
+  """Replicates pytree `x` along a new leading axis, one copy per device."""
+  devices = list(devices)
+  mesh = jax.sharding.Mesh(np.array(devices), ("i",))
+  sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("i"))
+
+  def put(leaf):
+    leaf = np.asarray(leaf)
+    stacked = np.broadcast_to(leaf, (len(devices),) + leaf.shape)
+    return jax.device_put(np.ascontiguousarray(stacked), sharding)
+
+  return jax.tree_util.tree_map(put, x)
+
+
+def install():
+  """Adds the shim to `jax` where the running version lacks it."""
+  if not hasattr(jax, "device_put_replicated"):
+    jax.device_put_replicated = device_put_replicated

@@ -1,0 +1,645 @@
+"""The MJX stair environment: ascent and descent with a seated passenger.
+
+`StairEnv.reset(rng) -> State` and `StairEnv.step(state, action) -> State`
+on brax's `State` pytree, for one environment (vmap it for thousands). A
+control step holds the policy action for `ctrl_dt`:
+
+  navigation direction at the trunk -> Twist (forward, left)
+  PMTG: TG phase + frequency offsets, TG blend + foot residuals -> targets
+  leg IK -> joint targets; chair levelling rule -> chair targets
+  mjx.step x (ctrl_dt / sim_dt) under lax.scan
+  Readings (LiDAR rays, IMU, toe forces, joints) -> observation, reward,
+  termination; curriculum update and automatic reset on episode end.
+
+The curriculum level and everything else that changes over an episode live
+in `State.info`; `step` returns new dicts. The riser height moves the stair
+boxes (mocap bodies), the passenger mass replaces the passenger's mass and
+inertia in the model used by that environment's step, the goal selects a
+precomputed navigation field.
+
+The control and observation functions (`control`, `observe`, `outcome`) are
+public and backend-free: the CPU MuJoCo evaluator calls the same ones.
+"""
+
+import copy
+import math
+from typing import Any
+
+from brax.envs.base import State
+import jax
+import jax.numpy as jp
+import ml_collections
+import mujoco
+from mujoco import mjx
+import numpy as np
+
+from quadchair import chair
+from quadchair import constants
+from quadchair import curriculum
+from quadchair import gait
+from quadchair import kinematics
+from quadchair import navigation
+from quadchair import posture
+from quadchair import rewards
+from quadchair import scene
+from quadchair import sensors
+from quadchair import stairs
+from quadchair import touch
+
+TASKS = ("ascent", "descent")
+GRAVITY = 9.81  # m/s^2
+FORCE_SCALE = 1.0 / 1000.0  # N -> observation units
+
+
+def default_config(task: str = "ascent") -> ml_collections.ConfigDict:
+  """Environment config; `task` is "ascent" or "descent"."""
+  c = ml_collections.ConfigDict()
+  c.task = task
+  c.stairs = ml_collections.ConfigDict(
+      dict(vars(stairs.scene_spec("stairs")))
+  )
+  c.ctrl_dt = 0.02  # s, policy decision period (50 Hz)
+  c.sim_dt = 0.005  # s, physics step
+  c.episode_length_s = 40.0  # s, the paper's time limit
+  c.impl = "jax"  # MJX backend: "jax" or "warp" (needs warp-lang)
+  c.gait = gait.default_config()
+  c.lidar = sensors.lidar_config()
+  c.reward = rewards.default_config("paper")
+  c.curriculum = curriculum.default_config()
+  c.chair = chair.default_config()
+  c.termination = ml_collections.ConfigDict()
+  c.termination.max_tilt_deg = 45.0  # trunk tilt that counts as a fall
+  c.termination.touch = True  # trunk/chair/passenger touching = a fall
+  c.start = ml_collections.ConfigDict()
+  c.start.xy_noise = 0.15  # m, uniform +- around the nominal start
+  c.start.yaw_noise_deg = 10.0  # uniform +-
+  c.nav = ml_collections.ConfigDict()
+  c.nav.resolution = 0.05  # m
+  c.nav.robot_radius = 0.40  # m, the robot's half width
+  return c
+
+
+def check_config(c) -> None:
+  """Raises ValueError with a one-line fix for a config that cannot run."""
+  if c.task not in TASKS:
+    raise ValueError(f"unknown task {c.task!r}: use 'ascent' or 'descent'")
+  if c.impl not in ("jax", "warp"):
+    raise ValueError(f"unknown impl {c.impl!r}: use 'jax' or 'warp'")
+  if c.sim_dt <= 0 or c.ctrl_dt < c.sim_dt:
+    raise ValueError("need 0 < sim_dt <= ctrl_dt")
+  ratio = c.ctrl_dt / c.sim_dt
+  if abs(ratio - round(ratio)) > 1e-6:
+    raise ValueError(
+        f"ctrl_dt={c.ctrl_dt} must be a multiple of sim_dt={c.sim_dt}"
+    )
+  if c.episode_length_s < c.ctrl_dt:
+    raise ValueError("episode_length_s shorter than one control step")
+  sensors.check_lidar(c.lidar)
+  rewards.check(c.reward)
+  curriculum.check(c.curriculum)
+  gait.GaitParams.from_config(c.gait)
+
+
+class StairEnv:
+  """Brax-style environment for one robot; see the module docstring."""
+
+  def __init__(self, config: ml_collections.ConfigDict | None = None):
+    c = default_config() if config is None else config
+    check_config(c)
+    self._config = c
+    self._descent = c.task == "descent"
+    self._travel_sign = -1.0 if self._descent else 1.0
+    self._gait = gait.GaitParams.from_config(c.gait)
+    self._n_substeps = int(round(c.ctrl_dt / c.sim_dt))
+    self._episode_steps = int(round(c.episode_length_s / c.ctrl_dt))
+
+    spec = scene.spec_from(c.stairs.to_dict())
+    if spec.riser < c.curriculum.kick_max + c.curriculum.top_riser_jitter:
+      spec = spec.replace(
+          riser=c.curriculum.kick_max,
+          max_riser=max(
+              spec.max_riser,
+              c.curriculum.kick_max + c.curriculum.top_riser_jitter,
+          ),
+      )
+    self.mj_model, self.built = scene.load(spec, c.task)
+    self.mj_model.opt.timestep = c.sim_dt
+    self.ids = scene.Ids.resolve(self.mj_model, self.built)
+    self.geometry = kinematics.LegGeometry.from_model(self.mj_model)
+
+    # MJX computes no MuJoCo sensors: observations come from `Readings`.
+    m = self.mj_model
+    m_for_mjx = copy.deepcopy(m)
+    m_for_mjx.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+    self.mjx_model = mjx.put_model(m_for_mjx, impl=c.impl)
+    d = mujoco.MjData(m_for_mjx)
+    mujoco.mj_resetDataKeyframe(m_for_mjx, d, 0)
+    mujoco.mj_forward(m_for_mjx, d)
+    self._data0 = mjx.put_data(m_for_mjx, d, impl=c.impl)
+    # Episodes start in the TG's first posture (all feet down, trot pairs
+    # apart), so the first targets do not jump away from the stance.
+    self._action_size = gait.action_size(self._gait)
+    first = self._initial_targets()
+    self._first_targets = first
+    q_legs, ok = kinematics.inverse(first, self.geometry)
+    if not bool(np.all(ok)):
+      raise ValueError("the TG's first foot targets are out of reach")
+    legs = posture.leg_qpos(np.asarray(q_legs))
+    leg_adr = np.array([
+        m.joint(f"{leg}_{j}").qposadr[0]
+        for leg in constants.LEGS
+        for j in ("hip", "upper1", "upper2", "lower", "wheel")
+    ])
+    self._home_qpos = np.asarray(d.qpos).copy()
+    self._home_qpos[leg_adr] = legs
+    self._home_ctrl = np.asarray(d.ctrl).copy()
+    self._home_ctrl[self.ids.leg_act.reshape(-1)] = (
+        legs.reshape(4, 5)[:, :4].reshape(-1)
+    )
+
+    # Navigation fields, one per curriculum goal distance.
+    self._goal_fracs = [
+        dist / c.curriculum.distance_max
+        for dist in curriculum.goal_distances(c.curriculum)
+    ]
+    goals = [self.built.goal(c.task, f) for f in self._goal_fracs]
+    hmap = navigation.rasterize(self.built, c.nav.resolution)
+    field = navigation.build_field(
+        hmap, goals, robot_radius=c.nav.robot_radius
+    )
+    navigation.check_reachable(field, self.built, c.task, len(goals) - 1)
+    self._field = navigation.FieldArrays.from_field(field)
+    self._goal_center = np.array([g.center for g in goals])
+    self._goal_half = np.array([g.half_size for g in goals])
+
+    # Geometry for touch checks and the stair surface.
+    self._body_samples = touch.samples_for(m, self.ids.body_geoms)
+    leg_geoms = list(self.ids.toe_geoms) + list(self.ids.wheel_geoms) + [
+        m.geom(n).id for n in ("lidar_left_head", "lidar_right_head")
+    ]
+    self._leg_samples = touch.samples_for(m, leg_geoms)
+    self._solid = touch.box_set(self.built.solid_boxes)
+    self._walls = touch.box_set(self.built.wall_boxes)
+    self._wall_centers = touch.wall_centers(self.built)
+    self._solid_levels = np.array(
+        [b.level for b in self.built.solid_boxes], float
+    )
+    self._solid_top_offset = np.array(
+        [b.top_offset for b in self.built.solid_boxes]
+    )
+    x0, x1, y0, y1 = self.built.bounds
+    self._bounds = np.array([x0 - 1.0, x1 + 1.0, y0 - 1.0, y1 + 1.0])
+    self._passenger_mass0 = float(m.body_mass[self.ids.passenger])
+
+  # ------------------------------------------------------------------
+  # Brax Env interface
+  # ------------------------------------------------------------------
+
+  @property
+  def config(self) -> ml_collections.ConfigDict:
+    return self._config
+
+  @property
+  def action_size(self) -> int:
+    return self._action_size
+
+  @property
+  def observation_size(self) -> dict[str, tuple[int, ...]]:
+    abstract = jax.eval_shape(self.reset, jax.random.PRNGKey(0))
+    return jax.tree_util.tree_map(lambda x: x.shape, abstract.obs)
+
+  @property
+  def backend(self) -> str:
+    return "mjx"
+
+  @property
+  def dt(self) -> float:
+    return self._config.ctrl_dt
+
+  @property
+  def episode_steps(self) -> int:
+    return self._episode_steps
+
+  @property
+  def unwrapped(self):
+    return self
+
+  def reset(self, rng: jax.Array) -> State:
+    rng, key_cur = jax.random.split(rng)
+    cur = curriculum.init(self._config.curriculum, key_cur)
+    data, info, obs = self._reset_episode(rng, cur)
+    zero = jp.zeros(())
+    metrics = self._zero_metrics()
+    return _strong(State(data, obs, zero, zero, metrics, info))
+
+  def step(self, state: State, action: jax.Array) -> State:
+    c = self._config
+    info = state.info
+    data = state.pipeline_state
+    ctrl, control_info = self.control(
+        info, data.xpos[self.ids.trunk], data.xmat[self.ids.trunk], action
+    )
+    model = self._model_for(info["mass"])
+    data = data.replace(ctrl=ctrl)
+
+    def substep(d, _):
+      return mjx.step(model, d), None
+
+    data, _ = jax.lax.scan(substep, data, None, length=self._n_substeps)
+    readings = self._readings(data)
+    info = {**info, **control_info, "step": info["step"] + 1}
+    obs = self.observe(info, readings)
+    out = self.outcome(info, readings, action, data)
+    reward, terms = out["reward"], out["terms"]
+    done = out["done"]
+    success = out["success"]
+
+    ep_return = info["episode_return"] + reward
+    seat_abs = jp.maximum(jp.abs(out["seat_pitch"]), jp.abs(out["seat_roll"]))
+    info = {
+        **info,
+        "prev_action": action,
+        "prev_lin_vel": readings.lin_vel,
+        "prev_toe_pos": readings.toe_pos,
+        "goal_distance": out["goal_distance"],
+        "episode_return": ep_return,
+        "seat_max": jp.maximum(info["seat_max"], seat_abs),
+        "truncation": out["timeout"].astype(jp.float32),
+        "time_out": out["timeout"].astype(jp.float32),
+    }
+    metrics = self._metrics(info, terms, out, done, success, ep_return)
+
+    # Curriculum, then automatic reset of finished episodes.
+    cur = curriculum.State(info["level"], info["history"], info["count"])
+    cur = curriculum.update(c.curriculum, cur, done, success)
+    rng, key_reset = jax.random.split(info["rng"])
+    info = {**info, "rng": rng}
+    r_data, r_info, r_obs = self._reset_episode(key_reset, cur)
+    keep = {"truncation", "time_out"}
+    select = lambda a, b: jp.where(done, a, b)
+    data = jax.tree_util.tree_map(select, r_data, data)
+    obs = jax.tree_util.tree_map(select, r_obs, obs)
+    info = {
+        k: (v if k in keep else jax.tree_util.tree_map(select, r_info[k], v))
+        for k, v in info.items()
+    }
+    return _strong(
+        State(data, obs, reward, done.astype(jp.float32), metrics, info)
+    )
+
+  # ------------------------------------------------------------------
+  # Shared control / observation / outcome (used by the CPU evaluator)
+  # ------------------------------------------------------------------
+
+  def nav_direction(self, info, xy):
+    f = self._field
+    return navigation.lookup(
+        f.direction, f.origin, f.resolution, info["goal_index"], xy
+    )
+
+  def control(self, info, pos, rot, action):
+    """Actuator targets for `action` given the trunk pose (world).
+
+    Returns the (nu,) ctrl vector and the info entries the step updates.
+    """
+    c = self._config
+    yaw = sensors.yaw_of(rot)
+    twist = navigation.body_twist(self.nav_direction(info, pos[:2]), yaw)
+    gs = gait.step(info["phase"], action, twist, self._travel_sign,
+                   self._gait, c.ctrl_dt)
+    q, _ = kinematics.inverse(gs.targets, self.geometry)
+    pitch, _ = sensors.pitch_roll(rot)
+    pitch_f = chair.filter_pitch(c.chair, info["pitch_filtered"], pitch,
+                                 c.ctrl_dt)
+    ids = self.ids
+    ctrl = jp.zeros(self.mj_model.nu)
+    ctrl = ctrl.at[ids.leg_act[:, 0]].set(q[:, 0])
+    ctrl = ctrl.at[ids.leg_act[:, 1]].set(q[:, 1])
+    ctrl = ctrl.at[ids.leg_act[:, 2]].set(0.0)
+    ctrl = ctrl.at[ids.leg_act[:, 3]].set(q[:, 2])
+    ctrl = ctrl.at[ids.wheel_act].set(0.0)
+    ctrl = ctrl.at[ids.chair_act].set(
+        chair.targets(c.chair, pitch_f, self._descent)
+    )
+    updates = {
+        "phase": gs.new_phase,
+        "residuals": gs.residuals,
+        "targets": gs.targets,
+        "frequency": gs.frequency,
+        "twist": twist,
+        "pitch_filtered": pitch_f,
+    }
+    return ctrl, updates
+
+  def observe(self, info, readings: sensors.Readings):
+    """Policy ("state") and critic ("privileged_state") observations."""
+    c = self._config
+    rot_t = readings.rot.T
+    acc_world = (readings.lin_vel - info["prev_lin_vel"]) / c.ctrl_dt
+    proper = acc_world + jp.array([0.0, 0.0, GRAVITY])
+    gravity_body = rot_t @ jp.array([0.0, 0.0, -1.0])
+    toe_body = jp.einsum("ij,lj->li", rot_t, readings.toe_force)
+    lidar = readings.lidar / c.lidar.max_range
+    yaw = sensors.yaw_of(readings.rot)
+    twist = navigation.body_twist(self.nav_direction(info, readings.pos[:2]),
+                                  yaw)
+    state = jp.concatenate([
+        (info["residuals"] / self._gait.residual_scale).reshape(-1),
+        info["targets"].reshape(-1),
+        lidar,
+        rot_t @ proper / GRAVITY,
+        readings.ang_vel_body,
+        gravity_body,
+        toe_body.reshape(-1) * FORCE_SCALE,
+        readings.joint_pos,
+        readings.joint_vel * 0.1,
+        info["frequency"] - self._gait.frequency,
+        gait.phase_features(info["phase"]),
+        twist,
+    ])
+    goal_rel = info["goal_center"] - readings.pos[:2]
+    goal_body = jp.array([
+        jp.cos(yaw) * goal_rel[0] + jp.sin(yaw) * goal_rel[1],
+        -jp.sin(yaw) * goal_rel[0] + jp.cos(yaw) * goal_rel[1],
+    ])
+    height = readings.pos[2] - self.surface_height(info["riser"],
+                                                   readings.pos[:2])
+    seat_pitch, seat_roll = sensors.pitch_roll(readings.seat_rot)
+    privileged = jp.concatenate([
+        state,
+        rot_t @ readings.lin_vel,
+        jp.array([
+            height,
+            info["riser"] * 10.0,
+            info["mass"] / self._passenger_mass0,
+            self.goal_distance(info, readings.pos[:2]) / 7.0,
+            info["level"] / max(curriculum.num_levels(c.curriculum) - 1, 1),
+            seat_pitch,
+            seat_roll,
+        ]),
+        goal_body / 7.0,
+        (jp.linalg.norm(readings.toe_force, axis=-1) > 1.0).astype(
+            jp.float32
+        ),
+    ])
+    return {"state": state, "privileged_state": privileged}
+
+  def goal_distance(self, info, xy):
+    f = self._field
+    return navigation.lookup_distance(
+        f.distance, f.origin, f.resolution, info["goal_index"], xy
+    )
+
+  def surface_height(self, riser, xy):
+    """Height (m) of the stair surface under plan point `xy`."""
+    centers = self.box_centers(riser)
+    boxes = self._solid
+    d = xy[None, :] - centers[:, :2]
+    lx = boxes.cos * d[:, 0] + boxes.sin * d[:, 1]
+    ly = -boxes.sin * d[:, 0] + boxes.cos * d[:, 1]
+    inside = (jp.abs(lx) <= boxes.half[:, 0]) & (
+        jp.abs(ly) <= boxes.half[:, 1]
+    )
+    top = self._solid_levels * riser + self._solid_top_offset
+    return jp.max(jp.where(inside, top, 0.0), initial=0.0)
+
+  def box_centers(self, riser):
+    return scene.box_centers(self.built, riser)
+
+  def outcome(self, info, readings: sensors.Readings, action, data):
+    """Reward terms, termination and episode flags of one control step."""
+    c = self._config
+    xy = readings.pos[:2]
+    nav = self.nav_direction(info, xy)
+    yaw = sensors.yaw_of(readings.rot)
+    twist = navigation.body_twist(nav, yaw)
+    s = self._travel_sign
+    heading_error = jp.arctan2(s * twist[1], s * twist[0])
+    ang_vel_world = readings.rot @ readings.ang_vel_body
+    tilt = jp.arccos(jp.clip(readings.rot[2, 2], -1.0, 1.0))
+
+    lo, hi = info["goal_center"] - info["goal_half"], (
+        info["goal_center"] + info["goal_half"]
+    )
+    reached = jp.all((xy >= lo) & (xy <= hi))
+    fell = tilt > math.radians(c.termination.max_tilt_deg)
+    touched = self.touching(info["riser"], data.geom_xpos, data.geom_xmat)
+    if c.termination.touch:
+      fell = fell | touched
+    b = self._bounds
+    out_of_bounds = (xy[0] < b[0]) | (xy[0] > b[1]) | (xy[1] < b[2]) | (
+        xy[1] > b[3]
+    )
+    finite = jp.all(jp.isfinite(data.qpos)) & jp.all(jp.isfinite(data.qvel))
+    fell = fell | out_of_bounds | ~finite
+    success = reached & ~fell
+    timeout = (info["step"] >= self._episode_steps) & ~success & ~fell
+    done = success | fell | timeout
+
+    paper = rewards.paper_terms(
+        c.reward, readings.lin_vel, ang_vel_world, nav, heading_error,
+        success, fell
+    )
+    goal_distance = self.goal_distance(info, xy)
+    seat_pitch, seat_roll = sensors.pitch_roll(readings.seat_rot)
+    foot_vel = (readings.toe_pos - info["prev_toe_pos"]) / c.ctrl_dt
+    stance = ~gait.swing_mask(info["phase"])
+    shaping = rewards.shaping_terms(
+        progress=info["goal_distance"] - goal_distance,
+        seat_pitch=seat_pitch,
+        seat_roll=seat_roll,
+        action=action,
+        prev_action=info["prev_action"],
+        foot_vel=foot_vel,
+        stance=stance,
+        tilt=tilt,
+    )
+    total, terms = rewards.combine(c.reward, paper, shaping, c.ctrl_dt)
+    total = jp.where(finite, total, 0.0)
+    return {
+        "reward": total,
+        "terms": terms,
+        "done": done,
+        "success": success,
+        "fell": fell,
+        "touched": touched,
+        "timeout": timeout,
+        "goal_distance": goal_distance,
+        "seat_pitch": seat_pitch,
+        "seat_roll": seat_roll,
+        "tilt": tilt,
+    }
+
+  def touching(self, riser, geom_xpos, geom_xmat):
+    """Trunk/chair/passenger touching stairs, floor or walls; legs walls."""
+    body = touch.world_points(self._body_samples, geom_xpos, geom_xmat)
+    hit = touch.touching(body, self._body_samples.radius,
+                         self.box_centers(riser), self._solid, floor=True)
+    if self._wall_centers.shape[0]:
+      walls = jp.asarray(self._wall_centers)
+      legs = touch.world_points(self._leg_samples, geom_xpos, geom_xmat)
+      hit = hit | touch.touching(body, self._body_samples.radius, walls,
+                                 self._walls, floor=False)
+      hit = hit | touch.touching(legs, self._leg_samples.radius, walls,
+                                 self._walls, floor=False)
+    return hit
+
+  # ------------------------------------------------------------------
+  # Internals
+  # ------------------------------------------------------------------
+
+  def _readings(self, data) -> sensors.Readings:
+    return sensors.from_mjx(self.mjx_model, data, self.ids, self._config.lidar)
+
+  def _model_for(self, mass):
+    body_mass, body_inertia = scene.passenger_inertia(
+        self.mj_model, self.ids, mass
+    )
+    return self.mjx_model.tree_replace(
+        {"body_mass": body_mass, "body_inertia": body_inertia}
+    )
+
+  def scene_params(self, rng, cur: curriculum.State):
+    """Riser (m), goal index, passenger mass (kg) for a curriculum state."""
+    cc = self._config.curriculum
+    p = curriculum.params(cc, cur.level)
+    riser = curriculum.sample_riser(cc, cur.level, rng)
+    return riser, curriculum.goal_index(cc, cur.level), p.mass, p.distance
+
+  def start_qpos(self, rng, riser):
+    """Home posture at the task's start, with position and yaw noise."""
+    c = self._config
+    start = self.built.start(c.task)
+    k_xy, k_yaw = jax.random.split(rng)
+    xy = jp.array([start.x, start.y]) + jax.random.uniform(
+        k_xy, (2,), minval=-c.start.xy_noise, maxval=c.start.xy_noise
+    )
+    yaw = start.yaw + math.radians(c.start.yaw_noise_deg) * jax.random.uniform(
+        k_yaw, (), minval=-1.0, maxval=1.0
+    )
+    z = self.surface_height(riser, xy) + stairs.STAND_HEIGHT
+    qpos = jp.asarray(self._home_qpos)
+    quat = jp.array([jp.cos(yaw / 2), 0.0, 0.0, jp.sin(yaw / 2)])
+    return qpos.at[0:2].set(xy).at[2].set(z).at[3:7].set(quat)
+
+  def mocap_pos(self, riser, goal_index):
+    centers = self.box_centers(riser)
+    goal_xy = jp.asarray(self._goal_center)[goal_index]
+    goal_z = self.surface_height(riser, goal_xy) + 0.005
+    mocap = jp.zeros((self.mj_model.nmocap, 3))
+    mocap = mocap.at[jp.asarray(self.ids.box_mocap)].set(centers)
+    return mocap.at[self.ids.goal_mocap].set(
+        jp.concatenate([goal_xy, goal_z[None]])
+    )
+
+  def _reset_episode(self, rng, cur: curriculum.State):
+    k_scene, k_start, rng = jax.random.split(rng, 3)
+    riser, goal_index, mass, distance = self.scene_params(k_scene, cur)
+    qpos = self.start_qpos(k_start, riser)
+    data = self._data0.replace(
+        qpos=qpos,
+        qvel=jp.zeros_like(self._data0.qvel),
+        ctrl=jp.asarray(self._home_ctrl),
+        mocap_pos=self.mocap_pos(riser, goal_index),
+        time=jp.zeros(()),
+    )
+    data = mjx.kinematics(self.mjx_model, data)
+    readings = self._readings(data)._replace(
+        toe_force=jp.zeros((4, 3))
+    )
+    info = self.initial_info(rng, cur, riser, goal_index, mass, distance,
+                             readings)
+    obs = self.observe(info, readings)
+    return data, info, obs
+
+  def initial_info(self, rng, cur, riser, goal_index, mass, distance,
+                   readings) -> dict[str, Any]:
+    """Episode-start info (also used by the CPU evaluator)."""
+    phase = gait.init_phase(self._gait)
+    targets = jp.asarray(self._first_targets, jp.float32)
+    pitch, _ = sensors.pitch_roll(readings.rot)
+    info = {
+        "rng": rng,
+        "step": jp.zeros((), jp.int32),
+        "phase": phase,
+        "residuals": jp.zeros((4, 3)),
+        "targets": targets,
+        "frequency": jp.full((4,), self._gait.frequency),
+        "twist": jp.array([self._travel_sign, 0.0]),
+        "pitch_filtered": pitch,
+        "prev_action": jp.zeros(self._action_size),
+        "prev_lin_vel": jp.zeros(3),
+        "prev_toe_pos": readings.toe_pos,
+        "riser": jp.asarray(riser, jp.float32),
+        "goal_index": jp.asarray(goal_index, jp.int32),
+        "goal_center": jp.asarray(self._goal_center, jp.float32)[goal_index],
+        "goal_half": jp.asarray(self._goal_half, jp.float32)[goal_index],
+        "mass": jp.asarray(mass, jp.float32),
+        "distance": jp.asarray(distance, jp.float32),
+        "level": cur.level,
+        "history": cur.history,
+        "count": cur.count,
+        "episode_return": jp.zeros(()),
+        "seat_max": jp.zeros(()),
+        "truncation": jp.zeros(()),
+        "time_out": jp.zeros(()),
+    }
+    info["goal_distance"] = self.goal_distance(info, readings.pos[:2])
+    return info
+
+  def _initial_targets(self) -> np.ndarray:
+    """(4, 3) TG targets at the initial phase, walking straight."""
+    phase = gait.init_phase(self._gait)
+    twist = jp.array([self._travel_sign, 0.0])
+    return np.asarray(posture.NOMINAL_FEET) + np.asarray(
+        gait.blend(phase, twist, self._travel_sign, self._gait)
+    )
+
+  def _zero_metrics(self):
+    names = rewards.PAPER_TERMS + rewards.SHAPING_TERMS
+    m = {f"reward/{k}": jp.zeros(()) for k in names}
+    for k in _EPISODE_KEYS:
+      m[f"episode/{k}"] = jp.zeros(())
+    for k in ("level", "riser", "distance", "mass"):
+      m[f"curriculum/{k}"] = jp.zeros(())
+    m["seat/pitch"] = jp.zeros(())
+    m["seat/roll"] = jp.zeros(())
+    return m
+
+  def _metrics(self, info, terms, out, done, success, ep_return):
+    m = {f"reward/{k}": v for k, v in terms.items()}
+    d = done.astype(jp.float32)
+    values = {
+        "done": d,
+        "success": success.astype(jp.float32),
+        "fall": out["fell"].astype(jp.float32),
+        "touch": out["touched"].astype(jp.float32),
+        "timeout": out["timeout"].astype(jp.float32),
+        "return": ep_return,
+        "length": info["step"].astype(jp.float32) * self._config.ctrl_dt,
+        "level": info["level"].astype(jp.float32),
+        "riser": info["riser"],
+        "distance": info["distance"],
+        "mass": info["mass"],
+        "seat_max_deg": jp.degrees(info["seat_max"]),
+    }
+    for k in _EPISODE_KEYS:
+      m[f"episode/{k}"] = values[k] * (d if k != "done" else 1.0)
+    m["curriculum/level"] = info["level"].astype(jp.float32)
+    m["curriculum/riser"] = info["riser"]
+    m["curriculum/distance"] = info["distance"]
+    m["curriculum/mass"] = info["mass"]
+    m["seat/pitch"] = out["seat_pitch"]
+    m["seat/roll"] = out["seat_roll"]
+    return m
+
+
+def _strong(tree):
+  """Drops weak types so reset and step outputs have identical dtypes."""
+  return jax.tree_util.tree_map(lambda x: jp.asarray(x, dtype=x.dtype), tree)
+
+
+_EPISODE_KEYS = ("done", "success", "fall", "touch", "timeout", "return",
+                 "length", "level", "riser", "distance", "mass",
+                 "seat_max_deg")
+

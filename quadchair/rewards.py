@@ -1,0 +1,134 @@
+"""Reward terms: the paper's five (section 6.2) and optional named shaping.
+
+The paper's reward is r = r_g + r_lv + r_av + r_b + r_fd. We implement the
+paper's meaning, not the authors' code (unity_reference.md 6 and 12):
+
+  r_lv uses the horizontal trunk velocity along the navigation direction
+    (the code used the vertical velocity), v_pr = v_xy . c_hat;
+  r_av uses the yaw rate towards the navigation direction, w_pr = w_z w_T
+    with w_T the wrapped heading error (the code's sign was flipped and its
+    angle unwrapped);
+  r_b = exp(-1.5 v0^2) + exp(-1.5 |w_xy|^2), v0 the horizontal velocity
+    across the navigation direction and w_xy the roll/pitch rates (the code
+    mixed in the vertical velocity and did not square |w_xy|).
+
+The paper credits the dense terms once per 0.1 s decision. At other control
+rates they are multiplied by ctrl_dt / 0.1, so an episode's sum means the same
+thing at any rate; goal and fall are one-off.
+
+Shaping terms beyond the paper are named, scaled from config and zero in the
+"paper" preset.
+"""
+
+import jax.numpy as jp
+import ml_collections
+
+PAPER_TERMS = ("goal", "lin_vel", "ang_vel", "base_motion", "fall")
+SHAPING_TERMS = ("progress", "seat_level", "action_rate", "foot_slip",
+                 "upright")
+PAPER_DECISION_DT = 0.1  # s, the paper's decision period
+
+
+def default_config(preset: str = "paper") -> ml_collections.ConfigDict:
+  """Reward config; `preset` is "paper" or "shaped"."""
+  c = ml_collections.ConfigDict()
+  c.preset = preset
+  c.goal = 10000.0  # g
+  c.fall = -1000.0  # f
+  c.velocity_threshold = 0.6  # m/s and rad/s, both tracking terms
+  c.lin_vel_coef = 2.0
+  c.ang_vel_coef = 1.5
+  c.base_motion_coef = 1.5
+  c.max_yaw_command = 1.0  # rad/s, |w_T| cap
+  scales = ml_collections.ConfigDict()
+  for term in PAPER_TERMS:
+    scales[term] = 1.0
+  shaped = preset == "shaped"
+  scales.progress = 20.0 if shaped else 0.0  # per m of geodesic progress
+  scales.seat_level = -2.0 if shaped else 0.0  # per rad^2 s
+  scales.action_rate = -0.05 if shaped else 0.0  # per unit^2 s
+  scales.foot_slip = -2.0 if shaped else 0.0  # per (m/s)^2 s, stance feet
+  scales.upright = -2.0 if shaped else 0.0  # per rad^2 s of trunk tilt
+  c.scales = scales
+  return c
+
+
+def check(c) -> None:
+  if c.preset not in ("paper", "shaped"):
+    raise ValueError(
+        f"unknown reward preset {c.preset!r}: use 'paper' or 'shaped'"
+    )
+
+
+def wrap_angle(a):
+  return (a + jp.pi) % (2 * jp.pi) - jp.pi
+
+
+def tracking(x, threshold, coef):
+  """1 at or above the threshold, exp(-coef (x - threshold)^2) below."""
+  return jp.where(x >= threshold, 1.0, jp.exp(-coef * (x - threshold) ** 2))
+
+
+def paper_terms(c, lin_vel, ang_vel, nav_dir, heading_error, reached, fell):
+  """The paper's five terms (unscaled, dense terms per 0.1 s decision).
+
+  Args:
+    c: reward config.
+    lin_vel: (3,) trunk velocity, world (m/s).
+    ang_vel: (3,) trunk angular velocity, world (rad/s).
+    nav_dir: (2,) unit navigation direction, world xy.
+    heading_error: rad from the travel axis to the navigation direction.
+    reached, fell: bool, goal reached / fell this step.
+  """
+  v_xy = lin_vel[:2]
+  v_pr = jp.dot(v_xy, nav_dir)
+  v0 = jp.linalg.norm(v_xy - v_pr * nav_dir)
+  w_target = jp.clip(
+      wrap_angle(heading_error), -c.max_yaw_command, c.max_yaw_command
+  )
+  w_pr = ang_vel[2] * w_target
+  return {
+      "goal": jp.where(reached, c.goal, 0.0),
+      "lin_vel": tracking(v_pr, c.velocity_threshold, c.lin_vel_coef),
+      "ang_vel": tracking(w_pr, c.velocity_threshold, c.ang_vel_coef),
+      "base_motion": jp.exp(-c.base_motion_coef * v0**2)
+      + jp.exp(-c.base_motion_coef * jp.sum(ang_vel[:2] ** 2)),
+      "fall": jp.where(fell, c.fall, 0.0),
+  }
+
+
+def shaping_terms(progress, seat_pitch, seat_roll, action, prev_action,
+                  foot_vel, stance, tilt):
+  """Shaping terms (unscaled, per second; progress per metre).
+
+  Args:
+    progress: m of geodesic distance to the goal gained this step.
+    seat_pitch, seat_roll: rad, the seat's deviation from level.
+    action, prev_action: policy actions of this and the previous step.
+    foot_vel: (4, 3) toe velocities, world (m/s).
+    stance: (4,) bool, feet the TG holds on the ground.
+    tilt: rad between the trunk's up axis and the world's.
+  """
+  slip = jp.sum(jp.sum(foot_vel[:, :2] ** 2, axis=-1) * stance)
+  return {
+      "progress": progress,
+      "seat_level": seat_pitch**2 + seat_roll**2,
+      "action_rate": jp.sum((action - prev_action) ** 2),
+      "foot_slip": slip,
+      "upright": tilt**2,
+  }
+
+
+def combine(c, paper, shaping, ctrl_dt):
+  """Scaled terms and their total. Returns (total, dict of scaled terms)."""
+  dense = ctrl_dt / PAPER_DECISION_DT
+  scaled = {}
+  for k, v in paper.items():
+    once = k in ("goal", "fall")
+    scaled[k] = c.scales[k] * v * (1.0 if once else dense)
+  for k, v in shaping.items():
+    per = 1.0 if k == "progress" else ctrl_dt
+    scaled[k] = c.scales[k] * v * per
+  total = sum(scaled.values())
+  return total, scaled
+

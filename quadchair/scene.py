@@ -1,0 +1,199 @@
+"""Loads the robot in a staircase scene and resolves MJCF names to ids once.
+
+Both the MJX environment and the CPU MuJoCo evaluator load their model here,
+from models/quadchair/quadchair.xml plus a generated staircase, so they
+simulate the same plant. The per-environment quantities (riser height, goal,
+passenger mass) are applied with the functions below, by both backends.
+"""
+
+import dataclasses
+import pathlib
+
+import mujoco
+import numpy as np
+
+from quadchair import constants
+from quadchair import stairs
+
+
+class ModelError(ValueError):
+  """A model file that does not load; the message says which and why."""
+
+
+def _robot_assets(robot_xml: pathlib.Path) -> dict[str, bytes]:
+  try:
+    return {robot_xml.name: robot_xml.read_bytes()}
+  except OSError as e:
+    raise ModelError(f"cannot read robot model {robot_xml}: {e.strerror}") from None
+
+
+def compile_xml(xml: str, assets: dict[str, bytes], what: str) -> mujoco.MjModel:
+  """Compiles MJCF text; a failure names the file and MuJoCo's reason."""
+  try:
+    return mujoco.MjModel.from_xml_string(xml, assets)
+  except ValueError as e:
+    reason = str(e).strip().splitlines()[0] if str(e).strip() else "unknown"
+    raise ModelError(f"{what} does not load in MuJoCo: {reason}") from None
+
+
+def load_model_file(path) -> mujoco.MjModel:
+  """Loads an MJCF file from disk with a one-line error on failure."""
+  path = pathlib.Path(path)
+  if not path.is_file():
+    raise ModelError(f"model file {path} does not exist")
+  try:
+    return mujoco.MjModel.from_xml_path(str(path))
+  except ValueError as e:
+    reason = str(e).strip().splitlines()[0] if str(e).strip() else "unknown"
+    raise ModelError(f"{path} does not load in MuJoCo: {reason}") from None
+
+
+def spec_from(stair) -> stairs.StairSpec:
+  """A StairSpec from a scene name, a spec, or a dict of spec fields."""
+  if isinstance(stair, stairs.StairSpec):
+    return stair
+  if isinstance(stair, str):
+    return stairs.scene_spec(stair)
+  fields = dict(stair)
+  known = {f.name for f in dataclasses.fields(stairs.StairSpec)}
+  unknown = sorted(set(fields) - known)
+  if unknown:
+    raise stairs.StairError(
+        f"unknown staircase field(s) {', '.join(unknown)}: known fields are"
+        f" {', '.join(sorted(known))}"
+    )
+  return stairs.StairSpec(**fields)
+
+
+def load(
+    stair="stairs",
+    task: stairs.Task = "ascent",
+    robot_xml: pathlib.Path = constants.ROBOT_XML,
+):
+  """Returns (MjModel, StairScene) for a staircase and task."""
+  if task not in ("ascent", "descent"):
+    raise ValueError(f"unknown task {task!r}: use 'ascent' or 'descent'")
+  spec = spec_from(stair)
+  built = stairs.build(spec)
+  name = stair if isinstance(stair, str) else spec.kind
+  xml = stairs.to_mjcf(built, name, task, robot_file=robot_xml.name)
+  model = compile_xml(xml, _robot_assets(robot_xml), f"scene {name!r}")
+  return model, built
+
+
+@dataclasses.dataclass(frozen=True)
+class Ids:
+  """Ids and addresses of the named MJCF elements, resolved once."""
+
+  trunk: int
+  passenger: int
+  seat_body: int
+  seat_site: int
+  imu_site: int
+  lidar_sites: tuple[int, ...]
+  toe_geoms: tuple[int, ...]
+  toe_bodies: tuple[int, ...]
+  wheel_geoms: tuple[int, ...]
+  walk_qpos: np.ndarray  # (12,) qpos addresses, WALK_JOINTS order
+  walk_dof: np.ndarray  # (12,) dof addresses
+  leg_act: np.ndarray  # (4, 4) actuator ids [hip, upper1, upper2, lower]
+  wheel_act: np.ndarray  # (4,)
+  chair_act: np.ndarray  # (8,)
+  chair_qpos: np.ndarray  # (8,)
+  box_mocap: np.ndarray  # (nbox,) mocap ids of StairScene.solid_boxes
+  goal_mocap: int
+  body_geoms: np.ndarray  # geoms whose touching the stairs is a failure
+
+  @classmethod
+  def resolve(cls, model: mujoco.MjModel, built: stairs.StairScene) -> "Ids":
+    def body(n):
+      return model.body(n).id
+
+    def geom(n):
+      return model.geom(n).id
+
+    def site(n):
+      return model.site(n).id
+
+    def jnt(n):
+      return model.joint(n)
+
+    def act(n):
+      return model.actuator(n).id
+
+    passenger = body(constants.PASSENGER_BODY)
+    chair_bodies = {
+        body(n)
+        for n in ("chair_seat", "chair_footrest", "chair_back", "trunk")
+    }
+    body_geoms = [
+        g
+        for g in range(model.ngeom)
+        if model.geom_bodyid[g] in chair_bodies | {passenger}
+    ]
+    return cls(
+        trunk=body(constants.ROOT_BODY),
+        passenger=passenger,
+        seat_body=body(constants.SEAT_BODY),
+        seat_site=site(constants.SEAT_SITE),
+        imu_site=site(constants.IMU_SITE),
+        lidar_sites=tuple(site(n) for n in constants.LIDAR_SITES),
+        toe_geoms=tuple(geom(n) for n in constants.TOE_GEOMS),
+        toe_bodies=tuple(body(n) for n in constants.TOE_GEOMS),
+        wheel_geoms=tuple(geom(n) for n in constants.WHEEL_GEOMS),
+        walk_qpos=np.array(
+            [jnt(n).qposadr[0] for n in constants.WALK_JOINTS]
+        ),
+        walk_dof=np.array([jnt(n).dofadr[0] for n in constants.WALK_JOINTS]),
+        leg_act=np.array([
+            [act(f"{leg}_{j}") for j in ("hip", "upper1", "upper2", "lower")]
+            for leg in constants.LEGS
+        ]),
+        wheel_act=np.array([act(n) for n in constants.WHEEL_JOINTS]),
+        chair_act=np.array([act(n) for n in constants.CHAIR_JOINTS]),
+        chair_qpos=np.array(
+            [jnt(n).qposadr[0] for n in constants.CHAIR_JOINTS]
+        ),
+        box_mocap=np.array([
+            model.body_mocapid[body(b.name)] for b in built.solid_boxes
+        ]),
+        goal_mocap=int(model.body_mocapid[body(constants.GOAL_BODY)]),
+        body_geoms=np.array(body_geoms),
+    )
+
+
+def passenger_inertia(model: mujoco.MjModel, ids: Ids, mass):
+  """(body_mass, body_inertia) with the passenger scaled to `mass` kg.
+
+  The passenger keeps its shape and centre of mass; its density scales, so
+  mass and inertia scale together. Works on numpy and on jax arrays (the
+  MJX env calls it per environment inside its step).
+  """
+  import jax.numpy as jp  # pylint: disable=import-outside-toplevel
+
+  mass_model = float(model.body_mass[ids.passenger])
+  body_mass = jp.asarray(model.body_mass).at[ids.passenger].set(mass)
+  inertia = jp.asarray(model.body_inertia)
+  inertia = inertia.at[ids.passenger].set(
+      inertia[ids.passenger] * (mass / mass_model)
+  )
+  return body_mass, inertia
+
+
+def set_passenger_mass(model: mujoco.MjModel, ids: Ids, mass: float):
+  """Sets the passenger mass of a CPU MjModel in place (kg)."""
+  scale = mass / float(model.body_mass[ids.passenger])
+  model.body_mass[ids.passenger] = mass
+  model.body_inertia[ids.passenger] *= scale
+
+
+def box_centers(built: stairs.StairScene, riser):
+  """(nbox, 3) box centres for a riser height (m); numpy or jax riser."""
+  import jax.numpy as jp  # pylint: disable=import-outside-toplevel
+
+  boxes = built.solid_boxes
+  xy = np.array([b.center_xy for b in boxes])
+  top = np.array([b.top_offset - b.half_size[2] for b in boxes])
+  level = np.array([b.level for b in boxes], float)
+  z = level * riser + top
+  return jp.concatenate([jp.asarray(xy), z[:, None]], axis=1)
