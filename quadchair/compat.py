@@ -24,7 +24,22 @@ def device_put_replicated(x, devices):
   return jax.tree_util.tree_map(put, x)
 
 
-def install():
-  """Adds the shim to `jax` where the running version lacks it."""
-  if not hasattr(jax, "device_put_replicated"):
-    jax.device_put_replicated = device_put_replicated
+def device_put_sharded(shards, devices):
+  """Stacks per-device pytrees along a new leading axis, shard i on device i.
+
+  Same layout as `device_put_replicated`, so pmapped functions see identical
+  input shardings on their first and later calls (no second compilation).
+  """
+  devices = list(devices)
+  mesh = jax.sharding.Mesh(np.array(devices), ("i",))
+  sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("i"))
+  stacked = jax.tree_util.tree_map(
+      lambda *xs: np.stack([np.asarray(x) for x in xs]), *shards
+  )
+  return jax.tree_util.tree_map(lambda x: jax.device_put(x, sharding), stacked)
+
+
+def install(module=jax):
+  """Adds the shim to `module` (jax) where the running version lacks it."""
+  if "device_put_replicated" not in dir(module):
+    module.device_put_replicated = device_put_replicated

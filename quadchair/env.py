@@ -58,9 +58,14 @@ def default_config(task: str = "ascent") -> ml_collections.ConfigDict:
   c.stairs = ml_collections.ConfigDict(
       dict(vars(stairs.scene_spec("stairs")))
   )
-  c.ctrl_dt = 0.02  # s, policy decision period (50 Hz)
+  c.ctrl_dt = 0.02  # s, policy decision period (the action is held)
+  c.tg_dt = 0.02  # s, TG + IK + PD target update period (50 Hz)
   c.sim_dt = 0.005  # s, physics step
   c.episode_length_s = 40.0  # s, the paper's time limit
+  # The TG's amplitude ramps from 0 to full over this time after a reset, so
+  # the robot starts from a still stance (the reference held the trunk
+  # still for its first second instead).
+  c.gait_ramp_s = 0.5
   c.impl = "jax"  # MJX backend: "jax" or "warp" (needs warp-lang)
   c.gait = gait.default_config()
   c.lidar = sensors.lidar_config()
@@ -85,13 +90,14 @@ def check_config(c) -> None:
     raise ValueError(f"unknown task {c.task!r}: use 'ascent' or 'descent'")
   if c.impl not in ("jax", "warp"):
     raise ValueError(f"unknown impl {c.impl!r}: use 'jax' or 'warp'")
-  if c.sim_dt <= 0 or c.ctrl_dt < c.sim_dt:
-    raise ValueError("need 0 < sim_dt <= ctrl_dt")
-  ratio = c.ctrl_dt / c.sim_dt
-  if abs(ratio - round(ratio)) > 1e-6:
-    raise ValueError(
-        f"ctrl_dt={c.ctrl_dt} must be a multiple of sim_dt={c.sim_dt}"
-    )
+  if not 0 < c.sim_dt <= c.tg_dt <= c.ctrl_dt:
+    raise ValueError("need 0 < sim_dt <= tg_dt <= ctrl_dt")
+  for fine, coarse in (("sim_dt", "tg_dt"), ("tg_dt", "ctrl_dt")):
+    ratio = c[coarse] / c[fine]
+    if abs(ratio - round(ratio)) > 1e-6:
+      raise ValueError(
+          f"{coarse}={c[coarse]} must be a multiple of {fine}={c[fine]}"
+      )
   if c.episode_length_s < c.ctrl_dt:
     raise ValueError("episode_length_s shorter than one control step")
   sensors.check_lidar(c.lidar)
@@ -110,7 +116,8 @@ class StairEnv:
     self._descent = c.task == "descent"
     self._travel_sign = -1.0 if self._descent else 1.0
     self._gait = gait.GaitParams.from_config(c.gait)
-    self._n_substeps = int(round(c.ctrl_dt / c.sim_dt))
+    self._n_substeps = int(round(c.tg_dt / c.sim_dt))
+    self._n_tg = int(round(c.ctrl_dt / c.tg_dt))
     self._episode_steps = int(round(c.episode_length_s / c.ctrl_dt))
 
     spec = scene.spec_from(c.stairs.to_dict())
@@ -136,26 +143,10 @@ class StairEnv:
     mujoco.mj_resetDataKeyframe(m_for_mjx, d, 0)
     mujoco.mj_forward(m_for_mjx, d)
     self._data0 = mjx.put_data(m_for_mjx, d, impl=c.impl)
-    # Episodes start in the TG's first posture (all feet down, trot pairs
-    # apart), so the first targets do not jump away from the stance.
+    # Episodes start in the home stance (the keyframe).
     self._action_size = gait.action_size(self._gait)
-    first = self._initial_targets()
-    self._first_targets = first
-    q_legs, ok = kinematics.inverse(first, self.geometry)
-    if not bool(np.all(ok)):
-      raise ValueError("the TG's first foot targets are out of reach")
-    legs = posture.leg_qpos(np.asarray(q_legs))
-    leg_adr = np.array([
-        m.joint(f"{leg}_{j}").qposadr[0]
-        for leg in constants.LEGS
-        for j in ("hip", "upper1", "upper2", "lower", "wheel")
-    ])
     self._home_qpos = np.asarray(d.qpos).copy()
-    self._home_qpos[leg_adr] = legs
     self._home_ctrl = np.asarray(d.ctrl).copy()
-    self._home_ctrl[self.ids.leg_act.reshape(-1)] = (
-        legs.reshape(4, 5)[:, :4].reshape(-1)
-    )
 
     # Navigation fields, one per curriculum goal distance.
     self._goal_fracs = [
@@ -236,20 +227,29 @@ class StairEnv:
     c = self._config
     info = state.info
     data = state.pipeline_state
-    ctrl, control_info = self.control(
-        info, data.xpos[self.ids.trunk], data.xmat[self.ids.trunk], action
-    )
     model = self._model_for(info["mass"])
-    data = data.replace(ctrl=ctrl)
+    trunk = self.ids.trunk
 
     def substep(d, _):
       return mjx.step(model, d), None
 
-    data, _ = jax.lax.scan(substep, data, None, length=self._n_substeps)
+    def tg_update(carry, _):
+      data, info, fell = carry
+      ctrl, updates = self.control(
+          info, data.xpos[trunk], data.xmat[trunk], action
+      )
+      data = data.replace(ctrl=ctrl)
+      data, _ = jax.lax.scan(substep, data, None, length=self._n_substeps)
+      info = {**info, **updates, "tg_step": info["tg_step"] + 1}
+      return (data, info, fell | self.quick_fall(info, data)), None
+
+    (data, info, fell), _ = jax.lax.scan(
+        tg_update, (data, info, jp.zeros((), bool)), None, length=self._n_tg
+    )
     readings = self._readings(data)
-    info = {**info, **control_info, "step": info["step"] + 1}
+    info = {**info, "step": info["step"] + 1}
     obs = self.observe(info, readings)
-    out = self.outcome(info, readings, action, data)
+    out = self.outcome(info, readings, action, data, fell)
     reward, terms = out["reward"], out["terms"]
     done = out["done"]
     success = out["success"]
@@ -306,11 +306,16 @@ class StairEnv:
     yaw = sensors.yaw_of(rot)
     twist = navigation.body_twist(self.nav_direction(info, pos[:2]), yaw)
     gs = gait.step(info["phase"], action, twist, self._travel_sign,
-                   self._gait, c.ctrl_dt)
-    q, _ = kinematics.inverse(gs.targets, self.geometry)
+                   self._gait, c.tg_dt)
+    ramp = jp.clip((info["tg_step"] + 1) * c.tg_dt / max(c.gait_ramp_s, 1e-6),
+                   0.0, 1.0)
+    targets = jp.asarray(posture.NOMINAL_FEET) + ramp * gs.tg_offset + (
+        gs.residuals
+    )
+    q, _ = kinematics.inverse(targets, self.geometry)
     pitch, _ = sensors.pitch_roll(rot)
     pitch_f = chair.filter_pitch(c.chair, info["pitch_filtered"], pitch,
-                                 c.ctrl_dt)
+                                 c.tg_dt)
     ids = self.ids
     ctrl = jp.zeros(self.mj_model.nu)
     ctrl = ctrl.at[ids.leg_act[:, 0]].set(q[:, 0])
@@ -324,7 +329,7 @@ class StairEnv:
     updates = {
         "phase": gs.new_phase,
         "residuals": gs.residuals,
-        "targets": gs.targets,
+        "targets": targets,
         "frequency": gs.frequency,
         "twist": twist,
         "pitch_filtered": pitch_f,
@@ -406,8 +411,21 @@ class StairEnv:
   def box_centers(self, riser):
     return scene.box_centers(self.built, riser)
 
-  def outcome(self, info, readings: sensors.Readings, action, data):
-    """Reward terms, termination and episode flags of one control step."""
+  def quick_fall(self, info, data):
+    """Tilt beyond the limit or a forbidden touch (checked every TG update)."""
+    rot = data.xmat[self.ids.trunk]
+    fell = rot[2, 2] < math.cos(math.radians(self._config.termination.max_tilt_deg))
+    if self._config.termination.touch:
+      fell = fell | self.touching(info["riser"], data.geom_xpos,
+                                  data.geom_xmat)
+    return fell
+
+  def outcome(self, info, readings: sensors.Readings, action, data,
+              fell_during=False):
+    """Reward terms, termination and episode flags of one control step.
+
+    `fell_during`: a fall seen at an intermediate TG update of this step.
+    """
     c = self._config
     xy = readings.pos[:2]
     nav = self.nav_direction(info, xy)
@@ -431,7 +449,7 @@ class StairEnv:
         xy[1] > b[3]
     )
     finite = jp.all(jp.isfinite(data.qpos)) & jp.all(jp.isfinite(data.qvel))
-    fell = fell | out_of_bounds | ~finite
+    fell = fell | out_of_bounds | ~finite | fell_during
     success = reached & ~fell
     timeout = (info["step"] >= self._episode_steps) & ~success & ~fell
     done = success | fell | timeout
@@ -556,11 +574,12 @@ class StairEnv:
                    readings) -> dict[str, Any]:
     """Episode-start info (also used by the CPU evaluator)."""
     phase = gait.init_phase(self._gait)
-    targets = jp.asarray(self._first_targets, jp.float32)
+    targets = jp.asarray(posture.NOMINAL_FEET, jp.float32)
     pitch, _ = sensors.pitch_roll(readings.rot)
     info = {
         "rng": rng,
         "step": jp.zeros((), jp.int32),
+        "tg_step": jp.zeros((), jp.int32),
         "phase": phase,
         "residuals": jp.zeros((4, 3)),
         "targets": targets,
@@ -586,14 +605,6 @@ class StairEnv:
     }
     info["goal_distance"] = self.goal_distance(info, readings.pos[:2])
     return info
-
-  def _initial_targets(self) -> np.ndarray:
-    """(4, 3) TG targets at the initial phase, walking straight."""
-    phase = gait.init_phase(self._gait)
-    twist = jp.array([self._travel_sign, 0.0])
-    return np.asarray(posture.NOMINAL_FEET) + np.asarray(
-        gait.blend(phase, twist, self._travel_sign, self._gait)
-    )
 
   def _zero_metrics(self):
     names = rewards.PAPER_TERMS + rewards.SHAPING_TERMS

@@ -539,3 +539,25 @@ def to_mjcf(
       mpos=_fmt(*mpos),
       mquat=_fmt(*mquat),
   )
+
+
+def main(argv=None):
+  """Writes a scene's MJCF: python -m quadchair.stairs --scene stairs --out F."""
+  import argparse  # pylint: disable=import-outside-toplevel
+
+  p = argparse.ArgumentParser(description=main.__doc__)
+  p.add_argument("--scene", default="stairs", help=", ".join(sorted(SCENES)))
+  p.add_argument("--task", default="ascent", choices=("ascent", "descent"))
+  p.add_argument("--out", required=True)
+  args = p.parse_args(argv)
+  try:
+    xml = to_mjcf(build(scene_spec(args.scene)), args.scene, args.task)
+  except StairError as e:
+    p.exit(2, f"error: {e}\n")
+  with open(args.out, "w", encoding="utf-8") as f:
+    f.write(xml)
+  print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+  main()

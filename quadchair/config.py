@@ -1,0 +1,149 @@
+"""Experiment configs: named presets and dotted command-line overrides.
+
+`load_preset("ascent")` runs experiments/configs/ascent.py's `get_config()`;
+a path to any .py with `get_config()` works too. `apply_overrides` takes
+`--config.ppo.num_timesteps=1e6`-style pairs: the key must exist (typos get
+the closest known keys) and the value is parsed as the existing field's type,
+as ml_collections' config flags do, but with one-line errors.
+"""
+
+import ast
+import difflib
+import importlib.util
+import pathlib
+
+import ml_collections
+
+from quadchair import constants
+from quadchair import env as env_lib
+from quadchair import ppo
+
+PRESET_DIR = constants.REPO_ROOT / "experiments" / "configs"
+
+
+class ConfigError(ValueError):
+  """A bad preset name, override key or value; the message names the fix."""
+
+
+def base_config(task: str = "ascent") -> ml_collections.ConfigDict:
+  """The full config of a training run."""
+  c = ml_collections.ConfigDict()
+  c.name = task
+  c.env = env_lib.default_config(task)
+  c.ppo = ppo.default_config()
+  c.train = ml_collections.ConfigDict()
+  c.train.checkpoint_every_steps = 20_000_000  # env steps
+  c.train.keep_checkpoints = 3
+  c.train.log_every_iterations = 1
+  c.train.tensorboard = True
+  return c
+
+
+def presets() -> list[str]:
+  return sorted(p.stem for p in PRESET_DIR.glob("*.py") if p.stem[0] != "_")
+
+
+def load_preset(name: str) -> ml_collections.ConfigDict:
+  """Returns the ConfigDict of a preset name or a config file path."""
+  path = pathlib.Path(name)
+  if path.suffix != ".py":
+    path = PRESET_DIR / f"{name}.py"
+  if not path.is_file():
+    raise ConfigError(
+        f"unknown preset {name!r}: choose one of {', '.join(presets())} or"
+        " give a path to a .py file with get_config()"
+    )
+  spec = importlib.util.spec_from_file_location(f"_preset_{path.stem}", path)
+  module = importlib.util.module_from_spec(spec)
+  spec.loader.exec_module(module)
+  if not hasattr(module, "get_config"):
+    raise ConfigError(f"{path} has no get_config() function")
+  return module.get_config()
+
+
+def _flat_keys(c, prefix=""):
+  for k, v in c.items():
+    key = f"{prefix}{k}"
+    if isinstance(v, ml_collections.ConfigDict):
+      yield from _flat_keys(v, key + ".")
+    else:
+      yield key
+
+
+def _parse(raw: str, current, key: str):
+  """Parses `raw` as the type of `current`."""
+  kind = type(current)
+  try:
+    if isinstance(current, bool):
+      low = raw.strip().lower()
+      if low in ("true", "1", "yes"):
+        return True
+      if low in ("false", "0", "no"):
+        return False
+      raise ValueError
+    if isinstance(current, int):
+      value = ast.literal_eval(raw.replace("_", ""))
+      if isinstance(value, float) and value.is_integer():
+        value = int(value)
+      if not isinstance(value, int) or isinstance(value, bool):
+        raise ValueError
+      return value
+    if isinstance(current, float):
+      return float(raw)
+    if isinstance(current, str):
+      return raw
+    if isinstance(current, (tuple, list)):
+      value = ast.literal_eval(raw)
+      if not isinstance(value, (tuple, list)):
+        value = (value,)
+      if current and not all(
+          isinstance(v, (int, float)) == isinstance(current[0], (int, float))
+          for v in value
+      ):
+        raise ValueError
+      return kind(value)
+    if current is None:
+      return ast.literal_eval(raw)
+  except (ValueError, SyntaxError):
+    pass
+  raise ConfigError(
+      f"--config.{key}={raw!r}: expected a {kind.__name__} like"
+      f" {current!r}"
+  )
+
+
+def apply_overrides(c: ml_collections.ConfigDict, overrides):
+  """Applies [(dotted key, raw value)] to a copy of `c`."""
+  c = ml_collections.ConfigDict(c.to_dict())
+  keys = list(_flat_keys(c))
+  for key, raw in overrides:
+    if key not in keys:
+      close = difflib.get_close_matches(key, keys, n=3, cutoff=0.5)
+      hint = f"; did you mean {', '.join(close)}?" if close else ""
+      raise ConfigError(f"unknown config key {key!r}{hint}")
+    *parents, leaf = key.split(".")
+    node = c
+    for p in parents:
+      node = node[p]
+    node[leaf] = _parse(raw, node[leaf], key)
+  return c
+
+
+def split_override(arg: str):
+  """'--config.a.b=v' -> ('a.b', 'v'); raises on a malformed flag."""
+  body = arg[len("--config."):]
+  if "=" not in body:
+    raise ConfigError(f"{arg}: write overrides as --config.KEY=VALUE")
+  key, raw = body.split("=", 1)
+  return key, raw
+
+
+def validate(c: ml_collections.ConfigDict, device_count: int) -> None:
+  """Checks env and PPO settings before anything heavy is built."""
+  try:
+    env_lib.check_config(c.env)
+    ppo.check_layout(c.ppo, device_count)
+  except ValueError as e:
+    raise ConfigError(str(e)) from None
+  if c.ppo.num_timesteps <= 0:
+    raise ConfigError("ppo.num_timesteps must be positive")

@@ -1,0 +1,374 @@
+"""PPO on brax's own pieces (networks, loss, GAE, normaliser), resumable.
+
+brax's `ppo.train` checkpoints only the networks and the normaliser: a resume
+restarts Adam and the step count (brax#655). This loop uses the same brax
+building blocks (`ppo_networks`, `ppo_losses.compute_ppo_loss`,
+`gradients.loss_and_pgrad`, `running_statistics`) but keeps the whole
+training state in one pytree -- parameters, optimiser state, normaliser,
+iteration count, the environments' state and the random key -- so a run
+saved at iteration k and resumed continues exactly as if never stopped.
+
+All local devices are used through `jax.pmap` (envs split evenly); the key
+schedule depends only on the seed and the iteration, so seeds are honoured.
+"""
+
+import functools
+from typing import Any, Callable, NamedTuple
+
+from brax.training import gradients
+from brax.training import types
+from brax.training.acme import running_statistics
+from brax.training.agents.ppo import losses as ppo_losses
+from brax.training.agents.ppo import networks as ppo_networks
+import flax
+import jax
+import jax.numpy as jp
+import ml_collections
+import numpy as np
+import optax
+
+from quadchair import compat
+
+AXIS = "i"
+
+
+def default_config() -> ml_collections.ConfigDict:
+  """PPO hyperparameters (Playground's locomotion defaults, tuned here)."""
+  c = ml_collections.ConfigDict()
+  c.num_timesteps = 100_000_000
+  c.num_envs = 4096
+  c.unroll_length = 20
+  c.batch_size = 256
+  c.num_minibatches = 32
+  c.num_updates_per_batch = 4
+  c.discounting = 0.99
+  c.gae_lambda = 0.95
+  c.learning_rate = 3e-4
+  c.entropy_cost = 1e-3
+  c.clipping_epsilon = 0.2
+  c.max_grad_norm = 1.0
+  c.reward_scaling = 1e-2
+  c.normalize_observations = True
+  # Initial std of the Gaussian policy (actions are clipped to [-1, 1]).
+  # brax's tanh-normal starts at softplus(0) = 0.69 before the tanh, which
+  # kicks the 121 kg robot over within 0.3 s through 0.1 m foot residuals;
+  # a state-independent, learned log-std starting lower explores gently.
+  c.init_noise_std = 0.35
+  c.policy_hidden_layer_sizes = (512, 256, 128)
+  c.value_hidden_layer_sizes = (512, 256, 128)
+  c.seed = 0
+  c.max_devices = 0  # 0 = all local devices
+  return c
+
+
+def steps_per_iteration(c) -> int:
+  return c.batch_size * c.num_minibatches * c.unroll_length
+
+
+def check_layout(c, device_count: int) -> None:
+  """One-line errors for batch layouts that brax's PPO cannot use."""
+  if c.num_envs <= 0 or c.batch_size <= 0 or c.num_minibatches <= 0:
+    raise ValueError("ppo.num_envs, batch_size and num_minibatches must be > 0")
+  if c.num_envs % device_count:
+    raise ValueError(
+        f"ppo.num_envs={c.num_envs} is not divisible by the {device_count}"
+        f" devices: use a multiple of {device_count}"
+    )
+  if (c.batch_size * c.num_minibatches) % c.num_envs:
+    rollout = c.batch_size * c.num_minibatches
+    raise ValueError(
+        f"ppo.batch_size * ppo.num_minibatches = {rollout} must be a multiple"
+        f" of ppo.num_envs={c.num_envs} (each iteration rolls out whole env"
+        " batches)"
+    )
+  per_device = c.batch_size * c.num_minibatches // device_count
+  if (c.batch_size * c.num_minibatches) % device_count or (
+      per_device % c.num_minibatches
+  ):
+    raise ValueError(
+        f"ppo.batch_size={c.batch_size} x num_minibatches must split evenly"
+        f" over {device_count} devices"
+    )
+  if c.unroll_length < 1 or c.num_updates_per_batch < 1:
+    raise ValueError("ppo.unroll_length and num_updates_per_batch must be >= 1")
+
+
+@flax.struct.dataclass
+class TrainState:
+  params: ppo_losses.PPONetworkParams
+  optimizer_state: Any
+  normalizer_params: running_statistics.RunningStatisticsState
+  iteration: jax.Array  # int32, PPO iterations done
+
+
+class Run(NamedTuple):
+  """Everything a training run carries between iterations."""
+
+  train: TrainState  # replicated: leading axis = devices
+  env: Any  # env State: [devices, envs per device, ...]
+  key: jax.Array  # [devices, 2] per-device keys
+
+
+def make_networks(c, observation_size, action_size):
+  normalize = (
+      running_statistics.normalize
+      if c.normalize_observations
+      else types.identity_observation_preprocessor
+  )
+  return ppo_networks.make_ppo_networks(
+      observation_size,
+      action_size,
+      preprocess_observations_fn=normalize,
+      policy_hidden_layer_sizes=tuple(c.policy_hidden_layer_sizes),
+      value_hidden_layer_sizes=tuple(c.value_hidden_layer_sizes),
+      policy_obs_key="state",
+      value_obs_key="privileged_state",
+      distribution_type="normal",
+      noise_std_type="log",
+      init_noise_std=c.init_noise_std,
+  )
+
+
+def make_inference_fn(networks):
+  return ppo_networks.make_inference_fn(networks, compute_value=True)
+
+
+class Trainer:
+  """Builds the pmapped PPO iteration for an env and a PPO config."""
+
+  def __init__(self, env, c: ml_collections.ConfigDict, devices=None):
+    self.env = env
+    self.config = c
+    devices = list(devices or jax.local_devices())
+    if c.max_devices:
+      devices = devices[: c.max_devices]
+    self.devices = devices
+    n = len(devices)
+    check_layout(c, n)
+    self.envs_per_device = c.num_envs // n
+    self.unrolls = c.batch_size * c.num_minibatches // c.num_envs
+    self.observation_size = env.observation_size
+    self.networks = make_networks(c, self.observation_size, env.action_size)
+    self.make_policy = make_inference_fn(self.networks)
+    self.optimizer = optax.chain(
+        optax.clip_by_global_norm(c.max_grad_norm),
+        optax.adam(learning_rate=c.learning_rate),
+    )
+    loss_fn = functools.partial(
+        ppo_losses.compute_ppo_loss,
+        ppo_network=self.networks,
+        entropy_cost=c.entropy_cost,
+        discounting=c.discounting,
+        reward_scaling=c.reward_scaling,
+        gae_lambda=c.gae_lambda,
+        clipping_epsilon=c.clipping_epsilon,
+        normalize_advantage=True,
+    )
+    self._loss_and_grad = gradients.loss_and_pgrad(
+        loss_fn, pmap_axis_name=AXIS, has_aux=True
+    )
+    self.iteration = jax.pmap(
+        self._iteration, axis_name=AXIS, devices=devices,
+        donate_argnums=(0, 1),
+    )
+    self._reset = jax.pmap(jax.vmap(env.reset), devices=devices)
+
+  @property
+  def steps_per_iteration(self) -> int:
+    return steps_per_iteration(self.config)
+
+  # ---------------------------------------------------------------- init --
+
+  def init(self, seed: int) -> Run:
+    """A fresh run: networks, optimiser, normaliser and reset envs."""
+    key = jax.random.PRNGKey(seed)
+    key_policy, key_value, key_env, key_run = jax.random.split(key, 4)
+    params = ppo_losses.PPONetworkParams(
+        policy=self.networks.policy_network.init(key_policy),
+        value=self.networks.value_network.init(key_value),
+    )
+    obs_spec = jax.tree_util.tree_map(
+        lambda s: jax.ShapeDtypeStruct(s[-1:], jp.float32),
+        self.observation_size,
+        is_leaf=lambda x: isinstance(x, tuple),
+    )
+    train = TrainState(
+        params=params,
+        optimizer_state=self.optimizer.init(params),
+        normalizer_params=running_statistics.init_state(obs_spec),
+        iteration=jp.zeros((), jp.int32),
+    )
+    n = len(self.devices)
+    env_keys = jax.random.split(key_env, self.config.num_envs).reshape(
+        n, self.envs_per_device, -1
+    )
+    env_state = self._reset(env_keys)
+    run = Run(
+        train=self.replicate(train),
+        env=self.shard(list(_split(env_state, n))),
+        key=self.shard(list(jax.random.split(key_run, n))),
+    )
+    return strong(run)
+
+  def replicate(self, tree):
+    return compat.device_put_replicated(tree, self.devices)
+
+  def shard(self, per_device: list):
+    """[devices] list of pytrees -> one pytree with a leading device axis."""
+    return compat.device_put_sharded(per_device, self.devices)
+
+  # ----------------------------------------------------------- iteration --
+
+  def _unroll(self, policy, env_state, key):
+    """unroll_length env steps; returns transitions and metric sums."""
+
+    def step(carry, _):
+      state, k, sums = carry
+      k, k_act = jax.random.split(k)
+      action, extras = policy(state.obs, k_act)
+      nstate = jax.vmap(self.env.step)(state, action)
+      transition = types.Transition(
+          observation=state.obs,
+          action=action,
+          reward=nstate.reward,
+          discount=1.0 - nstate.done,
+          next_observation=nstate.obs,
+          extras={
+              "policy_extras": extras,
+              "state_extras": {
+                  "truncation": nstate.info["truncation"],
+                  "time_out": nstate.info["time_out"],
+              },
+          },
+      )
+      sums = jax.tree_util.tree_map(
+          lambda s, m: s + jp.sum(m), sums, nstate.metrics
+      )
+      return (nstate, k, sums), transition
+
+    zeros = jax.tree_util.tree_map(lambda m: jp.zeros(()), env_state.metrics)
+    (env_state, _, sums), data = jax.lax.scan(
+        step, (env_state, key, zeros), None, length=self.config.unroll_length
+    )
+    return env_state, data, sums
+
+  def _iteration(self, train: TrainState, env_state, key):
+    c = self.config
+    key, key_unroll, key_sgd = jax.random.split(key, 3)
+    policy = self.make_policy(
+        (train.normalizer_params, train.params.policy, train.params.value)
+    )
+
+    def unroll(carry, _):
+      state, k, sums = carry
+      k, k_u = jax.random.split(k)
+      state, data, s = self._unroll(policy, state, k_u)
+      sums = jax.tree_util.tree_map(jp.add, sums, s)
+      return (state, k, sums), data
+
+    zeros = jax.tree_util.tree_map(lambda m: jp.zeros(()), env_state.metrics)
+    (env_state, _, sums), data = jax.lax.scan(
+        unroll, (env_state, key_unroll, zeros), None, length=self.unrolls
+    )
+    # [unrolls, T, B, ...] -> [unrolls * B, T, ...]
+    data = jax.tree_util.tree_map(lambda x: jp.swapaxes(x, 1, 2), data)
+    data = jax.tree_util.tree_map(
+        lambda x: jp.reshape(x, (-1,) + x.shape[2:]), data
+    )
+    # Bootstrap the value at time-outs (brax's bootstrap_on_timeout).
+    time_out = data.extras["state_extras"]["time_out"]
+    value = data.extras["policy_extras"]["value"]
+    data = data._replace(reward=data.reward + c.discounting * time_out * value)
+
+    normalizer = train.normalizer_params
+    if c.normalize_observations:
+      normalizer = running_statistics.update(
+          normalizer, data.observation, pmap_axis_name=AXIS
+      )
+
+    def minibatch(carry, batch):
+      opt_state, params, k = carry
+      k, k_loss = jax.random.split(k)
+      (_, metrics), grads = self._loss_and_grad(
+          params, normalizer, batch, k_loss
+      )
+      updates, opt_state = self.optimizer.update(grads, opt_state)
+      params = optax.apply_updates(params, updates)
+      return (opt_state, params, k), metrics
+
+    def epoch(carry, _):
+      opt_state, params, k = carry
+      k, k_perm, k_mb = jax.random.split(k, 3)
+
+      def shuffle(x):
+        x = jax.random.permutation(k_perm, x)
+        return jp.reshape(x, (c.num_minibatches, -1) + x.shape[1:])
+
+      batches = jax.tree_util.tree_map(shuffle, data)
+      (opt_state, params, _), metrics = jax.lax.scan(
+          minibatch, (opt_state, params, k_mb), batches
+      )
+      return (opt_state, params, k), metrics
+
+    (opt_state, params, _), loss_metrics = jax.lax.scan(
+        epoch,
+        (train.optimizer_state, train.params, key_sgd),
+        None,
+        length=c.num_updates_per_batch,
+    )
+    loss_metrics = jax.tree_util.tree_map(jp.mean, loss_metrics)
+    train = TrainState(
+        params=params,
+        optimizer_state=opt_state,
+        normalizer_params=normalizer,
+        iteration=train.iteration + 1,
+    )
+    sums = jax.lax.psum(sums, AXIS)
+    loss_metrics = jax.lax.pmean(loss_metrics, AXIS)
+    return train, env_state, key, (sums, loss_metrics)
+
+  # ------------------------------------------------------------- metrics --
+
+  def summarize(self, sums, loss_metrics) -> dict[str, float]:
+    """Per-iteration means: per-step metrics over all steps, episode
+    metrics over the episodes that ended."""
+    sums = jax.tree_util.tree_map(lambda x: float(np.asarray(x)[0]), sums)
+    steps = float(self.steps_per_iteration)
+    episodes = sums.get("episode/done", 0.0)
+    out = {"episode/count": episodes}
+    for k, v in sums.items():
+      if k == "episode/done":
+        continue
+      if k.startswith("episode/"):
+        out[k] = v / episodes if episodes else float("nan")
+      else:
+        out[k] = v / steps
+    for k, v in loss_metrics.items():
+      out[f"loss/{k}"] = float(np.asarray(v)[0])
+    return out
+
+
+def strong(tree):
+  """Strips weak types so the first iteration's inputs match its outputs
+  (otherwise the pmapped iteration compiles twice)."""
+  return jax.tree_util.tree_map(
+      lambda x: jax.lax.convert_element_type(x, x.dtype)
+      if isinstance(x, jax.Array) and x.weak_type else x,
+      tree,
+  )
+
+
+def _split(tree, n):
+  return [jax.tree_util.tree_map(lambda x, i=i: x[i], tree) for i in range(n)]
+
+
+def unreplicate(tree):
+  return jax.tree_util.tree_map(lambda x: x[0], tree)
+
+
+def policy_params(train: TrainState):
+  """(normalizer, policy, value) of an unreplicated TrainState."""
+  return (train.normalizer_params, train.params.policy, train.params.value)
+
+
+Callback = Callable[[int, dict[str, float]], None]
