@@ -247,26 +247,10 @@ class StairEnv:
         tg_update, (data, info, jp.zeros((), bool)), None, length=self._n_tg
     )
     readings = self._readings(data)
-    info = {**info, "step": info["step"] + 1}
-    obs = self.observe(info, readings)
-    out = self.outcome(info, readings, action, data, fell)
+    obs, out, info = self.finish_step(info, readings, action, data, fell)
     reward, terms = out["reward"], out["terms"]
-    done = out["done"]
-    success = out["success"]
-
-    ep_return = info["episode_return"] + reward
-    seat_abs = jp.maximum(jp.abs(out["seat_pitch"]), jp.abs(out["seat_roll"]))
-    info = {
-        **info,
-        "prev_action": action,
-        "prev_lin_vel": readings.lin_vel,
-        "prev_toe_pos": readings.toe_pos,
-        "goal_distance": out["goal_distance"],
-        "episode_return": ep_return,
-        "seat_max": jp.maximum(info["seat_max"], seat_abs),
-        "truncation": out["timeout"].astype(jp.float32),
-        "time_out": out["timeout"].astype(jp.float32),
-    }
+    done, success = out["done"], out["success"]
+    ep_return = info["episode_return"]
     metrics = self._metrics(info, terms, out, done, success, ep_return)
 
     # Curriculum, then automatic reset of finished episodes.
@@ -290,6 +274,29 @@ class StairEnv:
   # ------------------------------------------------------------------
   # Shared control / observation / outcome (used by the CPU evaluator)
   # ------------------------------------------------------------------
+
+  def finish_step(self, info, readings: sensors.Readings, action, data, fell):
+    """Observation, outcome and info after the physics of one decision.
+
+    `data` needs qpos, qvel, geom_xpos and geom_xmat (MJX Data or a view of
+    C MuJoCo's); `fell` is a fall seen at an intermediate TG update.
+    """
+    info = {**info, "step": info["step"] + 1}
+    obs = self.observe(info, readings)
+    out = self.outcome(info, readings, action, data, fell)
+    seat_abs = jp.maximum(jp.abs(out["seat_pitch"]), jp.abs(out["seat_roll"]))
+    info = {
+        **info,
+        "prev_action": action,
+        "prev_lin_vel": readings.lin_vel,
+        "prev_toe_pos": readings.toe_pos,
+        "goal_distance": out["goal_distance"],
+        "episode_return": info["episode_return"] + out["reward"],
+        "seat_max": jp.maximum(info["seat_max"], seat_abs),
+        "truncation": out["timeout"].astype(jp.float32),
+        "time_out": out["timeout"].astype(jp.float32),
+    }
+    return obs, out, info
 
   def nav_direction(self, info, xy):
     f = self._field
@@ -557,6 +564,7 @@ class StairEnv:
     data = self._data0.replace(
         qpos=qpos,
         qvel=jp.zeros_like(self._data0.qvel),
+        qacc_warmstart=jp.zeros_like(self._data0.qacc_warmstart),
         ctrl=jp.asarray(self._home_ctrl),
         mocap_pos=self.mocap_pos(riser, goal_index),
         time=jp.zeros(()),

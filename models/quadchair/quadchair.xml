@@ -4,10 +4,11 @@
 <mujoco model="quadchair">
   <compiler angle="radian" autolimits="true" inertiafromgeom="true"/>
 
-  <option timestep="0.005" integrator="implicitfast" cone="pyramidal"
-    solver="Newton" iterations="4" ls_iterations="8">
-    <flag eulerdamp="disable"/>
-  </option>
+  <!-- Euler with implicit joint damping (eulerdamp): the servo damping is
+       joint damping, so MJX and C MuJoCo integrate it identically even when
+       the actuator force saturates. -->
+  <option timestep="0.005" integrator="Euler" cone="pyramidal"
+    solver="Newton" iterations="4" ls_iterations="8"/>
 
   <!-- MJX only: keep the 24 most penetrating contacts per step (C MuJoCo ignores it). -->
   <custom>
@@ -45,29 +46,29 @@
         <site type="sphere" size="0.01"/>
       </default>
       <default class="hip">
-        <joint axis="1 0 0"/>
-        <position kp="10000" kv="20" forcerange="-1000 1000" inheritrange="1"/>
+        <joint axis="1 0 0" damping="20"/>
+        <position kp="10000" forcerange="-1000 1000" inheritrange="1"/>
       </default>
       <default class="upper1">
-        <joint axis="0 1 0" range="-1.5708 3.1416"/>
-        <position kp="10000" kv="20" forcerange="-1000 1000" inheritrange="1"/>
+        <joint axis="0 1 0" range="-1.5708 3.1416" damping="20"/>
+        <position kp="10000" forcerange="-1000 1000" inheritrange="1"/>
       </default>
       <default class="upper2">
-        <joint axis="0 0 1" range="-1.5708 1.5708"/>
-        <position kp="10000" kv="20" forcerange="-1000 1000" inheritrange="1"/>
+        <joint axis="0 0 1" range="-1.5708 1.5708" damping="20"/>
+        <position kp="10000" forcerange="-1000 1000" inheritrange="1"/>
       </default>
       <default class="lower">
-        <joint axis="0 1 0" range="-2.618 0"/>
-        <position kp="10000" kv="20" forcerange="-1000 1000" inheritrange="1"/>
+        <joint axis="0 1 0" range="-2.618 0" damping="20"/>
+        <position kp="10000" forcerange="-1000 1000" inheritrange="1"/>
       </default>
       <default class="wheel">
         <joint axis="0 1 0" limited="false"/>
         <velocity kv="5" forcerange="-40 40" ctrlrange="-30 30"/>
       </default>
       <default class="chair">
-        <joint axis="0 1 0"/>
+        <joint axis="0 1 0" damping="100"/>
         <geom rgba="0.12 0.32 0.62 1"/>
-        <position kp="10000" kv="100" forcerange="-1000 1000" inheritrange="1"/>
+        <position kp="10000" forcerange="-1000 1000" inheritrange="1"/>
       </default>
       <default class="passenger">
         <geom type="capsule" group="2" rgba="0.86 0.70 0.58 1"/>
