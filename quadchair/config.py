@@ -107,8 +107,7 @@ def _parse(raw: str, current, key: str):
   except (ValueError, SyntaxError):
     pass
   raise ConfigError(
-      f"--config.{key}={raw!r}: expected a {kind.__name__} like"
-      f" {current!r}"
+      f"--config.{key}={raw!r}: expected {kind.__name__} (like {current!r})"
   )
 
 

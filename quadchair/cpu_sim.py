@@ -33,9 +33,10 @@ class DataView(NamedTuple):
 
 
 def view(d: mujoco.MjData) -> DataView:
+  f32 = lambda x: np.asarray(x, np.float32)
   return DataView(
-      d.qpos.copy(), d.qvel.copy(), d.xmat.reshape(-1, 3, 3).copy(),
-      d.geom_xpos.copy(), d.geom_xmat.reshape(-1, 3, 3).copy(),
+      f32(d.qpos), f32(d.qvel), f32(d.xmat).reshape(-1, 3, 3),
+      f32(d.geom_xpos), f32(d.geom_xmat).reshape(-1, 3, 3),
   )
 
 
@@ -63,11 +64,12 @@ class CpuSim:
     self._observe = jax.jit(e.observe)
     self.info = None
     self.obs = None
+    self.last_readings = None  # Readings after the latest reset or step
 
   def readings(self) -> sensors.Readings:
     r = sensors.from_mujoco(self.model, self.data, self.ids,
                             self.config.lidar)
-    return sensors.Readings(*[jp.asarray(x, jp.float32) for x in r])
+    return sensors.Readings(*[np.asarray(x, np.float32) for x in r])
 
   def reset(self, rng, level: int = 0, overrides: dict | None = None):
     """Starts an episode at curriculum `level` (ignored without curriculum).
@@ -91,7 +93,8 @@ class CpuSim:
     d.qvel[:] = 0.0
     d.mocap_pos[:] = np.asarray(self._mocap(riser, goal_index))
     mujoco.mj_forward(m, d)
-    readings = self.readings()._replace(toe_force=jp.zeros((4, 3)))
+    readings = self.readings()._replace(toe_force=np.zeros((4, 3), np.float32))
+    self.last_readings = readings
     self.info = self._initial(k_info, cur, riser, goal_index, mass, distance,
                               readings)
     self.obs = self._observe(self.info, readings)
@@ -101,24 +104,21 @@ class CpuSim:
     """One policy decision. Returns (obs, outcome dict, info)."""
     m, d = self.model, self.data
     info = self.info
-    fell = jp.zeros((), bool)
+    fell = np.zeros((), bool)
     action = jp.asarray(action, jp.float32)
     trunk = self.ids.trunk
     for _ in range(self._n_tg):
       ctrl, updates = self._control(
-          info, jp.asarray(d.xpos[trunk]),
-          jp.asarray(d.xmat[trunk].reshape(3, 3)), action,
+          info, np.float32(d.xpos[trunk]),
+          np.float32(d.xmat[trunk]).reshape(3, 3), action,
       )
       d.ctrl[:] = np.asarray(ctrl)
       for _ in range(self._n_sub):
         mujoco.mj_step(m, d)
       info = {**info, **updates, "tg_step": info["tg_step"] + 1}
-      fell = fell | self._quick_fall(info, jax.tree_util.tree_map(
-          jp.asarray, view(d)))
+      fell = fell | self._quick_fall(info, view(d))
     readings = self.readings()
-    obs, out, info = self._finish(
-        info, readings, action, jax.tree_util.tree_map(jp.asarray, view(d)),
-        fell,
-    )
+    self.last_readings = readings
+    obs, out, info = self._finish(info, readings, action, view(d), fell)
     self.info, self.obs = info, obs
     return obs, out, info

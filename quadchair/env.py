@@ -66,6 +66,11 @@ def default_config(task: str = "ascent") -> ml_collections.ConfigDict:
   # the robot starts from a still stance (the reference held the trunk
   # still for its first second instead).
   c.gait_ramp_s = 0.5
+  # Fore/aft shift (m) of the TG's stance feet (the reference's TG bases)
+  # so the trot's support diagonals pass under the loaded centre of mass:
+  # the passenger sits ahead of the trunk centre (COM +0.05 m with 10 kg,
+  # +0.12 m with 57 kg aboard).
+  c.stance_shift_x = 0.0
   c.impl = "jax"  # MJX backend: "jax" or "warp" (needs warp-lang)
   c.gait = gait.default_config()
   c.lidar = sensors.lidar_config()
@@ -143,14 +148,35 @@ class StairEnv:
     mujoco.mj_resetDataKeyframe(m_for_mjx, d, 0)
     mujoco.mj_forward(m_for_mjx, d)
     self._data0 = mjx.put_data(m_for_mjx, d, impl=c.impl)
-    # Episodes start in the home stance (the keyframe).
+    # Episodes start in the (shifted) home stance.
     self._action_size = gait.action_size(self._gait)
+    self._stance = posture.NOMINAL_FEET + np.array([c.stance_shift_x, 0, 0])
+    q_legs, ok = kinematics.inverse(self._stance, self.geometry)
+    if not bool(np.all(ok)):
+      raise ValueError(
+          f"stance_shift_x={c.stance_shift_x} puts the feet out of reach"
+      )
+    legs = posture.leg_qpos(np.asarray(q_legs))
+    leg_adr = np.array([
+        m.joint(f"{leg}_{j}").qposadr[0]
+        for leg in constants.LEGS
+        for j in ("hip", "upper1", "upper2", "lower", "wheel")
+    ])
     self._home_qpos = np.asarray(d.qpos).copy()
+    self._home_qpos[leg_adr] = legs
     self._home_ctrl = np.asarray(d.ctrl).copy()
+    self._home_ctrl[self.ids.leg_act.reshape(-1)] = (
+        legs.reshape(4, 5)[:, :4].reshape(-1)
+    )
 
-    # Navigation fields, one per curriculum goal distance.
+    # Navigation fields, one per curriculum goal distance: a goal `dist` m
+    # along the line from the start to the scene's full goal (7 m away on
+    # the paper's stair).
+    start, full = self.built.start(c.task), self.built.goals[c.task]
+    full_distance = math.hypot(full.center[0] - start.x,
+                               full.center[1] - start.y)
     self._goal_fracs = [
-        dist / c.curriculum.distance_max
+        min(dist / full_distance, 1.0)
         for dist in curriculum.goal_distances(c.curriculum)
     ]
     goals = [self.built.goal(c.task, f) for f in self._goal_fracs]
@@ -316,7 +342,7 @@ class StairEnv:
                    self._gait, c.tg_dt)
     ramp = jp.clip((info["tg_step"] + 1) * c.tg_dt / max(c.gait_ramp_s, 1e-6),
                    0.0, 1.0)
-    targets = jp.asarray(posture.NOMINAL_FEET) + ramp * gs.tg_offset + (
+    targets = jp.asarray(self._stance, jp.float32) + ramp * gs.tg_offset + (
         gs.residuals
     )
     q, _ = kinematics.inverse(targets, self.geometry)
@@ -412,11 +438,15 @@ class StairEnv:
     inside = (jp.abs(lx) <= boxes.half[:, 0]) & (
         jp.abs(ly) <= boxes.half[:, 1]
     )
-    top = self._solid_levels * riser + self._solid_top_offset
+    top = scene.box_tops(self._solid_levels, self._solid_top_offset, riser)
     return jp.max(jp.where(inside, top, 0.0), initial=0.0)
 
   def box_centers(self, riser):
     return scene.box_centers(self.built, riser)
+
+  def goal_center(self, goal_index: int) -> np.ndarray:
+    """Plan centre (m) of the curriculum goal `goal_index`."""
+    return self._goal_center[goal_index].copy()
 
   def quick_fall(self, info, data):
     """Tilt beyond the limit or a forbidden touch (checked every TG update)."""
@@ -582,7 +612,7 @@ class StairEnv:
                    readings) -> dict[str, Any]:
     """Episode-start info (also used by the CPU evaluator)."""
     phase = gait.init_phase(self._gait)
-    targets = jp.asarray(posture.NOMINAL_FEET, jp.float32)
+    targets = jp.asarray(self._stance, jp.float32)
     pitch, _ = sensors.pitch_roll(readings.rot)
     info = {
         "rng": rng,

@@ -187,13 +187,25 @@ def set_passenger_mass(model: mujoco.MjModel, ids: Ids, mass: float):
   model.body_inertia[ids.passenger] *= scale
 
 
+def box_tops(levels, top_offsets, riser):
+  """Top heights (m) of boxes of the given levels; numpy or jax riser.
+
+  Tops lower than stairs.MIN_STEP are sunk below the floor (see there).
+  """
+  import jax.numpy as jp  # pylint: disable=import-outside-toplevel
+
+  top = jp.asarray(levels) * riser + jp.asarray(top_offsets)
+  return jp.where(top < stairs.MIN_STEP, stairs.SUNK_TOP, top)
+
+
 def box_centers(built: stairs.StairScene, riser):
   """(nbox, 3) box centres for a riser height (m); numpy or jax riser."""
   import jax.numpy as jp  # pylint: disable=import-outside-toplevel
 
   boxes = built.solid_boxes
-  xy = np.array([b.center_xy for b in boxes])
-  top = np.array([b.top_offset - b.half_size[2] for b in boxes])
+  xy = np.array([b.center_xy for b in boxes]).reshape(-1, 2)
   level = np.array([b.level for b in boxes], float)
-  z = level * riser + top
+  offset = np.array([b.top_offset for b in boxes], float)
+  half = np.array([b.half_size[2] for b in boxes], float)
+  z = box_tops(level, offset, riser) - half
   return jp.concatenate([jp.asarray(xy), z[:, None]], axis=1)

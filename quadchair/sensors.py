@@ -95,9 +95,9 @@ def _lidar_world(rot, c):
   return jp.einsum("ij,srj->sri", rot, dirs)
 
 
-def _toe_forces(geom1, geom2, force_world, toe_geoms):
-  """Sums contact forces acting on each toe geom; (4, 3)."""
-  toe = jp.asarray(toe_geoms)
+def _toe_forces(geom1, geom2, force_world, toe_geoms, xp=jp):
+  """Sums contact forces acting on each toe geom; (4, 3). xp: jnp or np."""
+  toe = xp.asarray(toe_geoms)
   on2 = (geom2[None, :] == toe[:, None]).astype(force_world.dtype)
   on1 = (geom1[None, :] == toe[:, None]).astype(force_world.dtype)
   # The contact force acts on geom2 along +normal, on geom1 oppositely.
@@ -181,9 +181,8 @@ def from_mujoco(
     g2.append(c.geom2)
     fw.append(f6[:3] @ c.frame.reshape(3, 3))
   if fw:
-    toe_force = np.asarray(
-        _toe_forces(np.array(g1), np.array(g2), np.array(fw), ids.toe_geoms)
-    )
+    toe_force = _toe_forces(np.array(g1), np.array(g2), np.array(fw),
+                            ids.toe_geoms, xp=np)
   else:
     toe_force = np.zeros((4, 3))
   return Readings(

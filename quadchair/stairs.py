@@ -27,6 +27,13 @@ Task = Literal["ascent", "descent"]
 TOE_RADIUS = 0.048  # m
 MIN_WIDTH = 0.8  # m: the robot is 0.76 m wide across its LiDARs.
 STAND_HEIGHT = 0.488  # m from the walking surface to the trunk origin (home).
+# A box whose top would sit less than MIN_STEP above the floor is sunk to
+# SUNK_TOP instead (physics, touch checks, LiDAR and surface heights alike):
+# a tread 0.1 mm above the floor (the curriculum's first kick) doubles every
+# toe contact there and makes a standing toe chatter between the two
+# (0 <-> 800 N at 5 Hz in C MuJoCo).
+MIN_STEP = 0.002  # m
+SUNK_TOP = -0.01  # m
 
 
 class StairError(ValueError):
@@ -209,6 +216,7 @@ class StairScene:
     for b in self.solid_boxes:
       inside = inside_footprint(b, x, y)
       top = b.level * riser + b.top_offset
+      top = SUNK_TOP if top < MIN_STEP else top
       h = np.where(inside & (top > h), top, h)
     return h
 

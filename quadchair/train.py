@@ -134,8 +134,9 @@ def _banner(cfg, trainer, on_cpu: bool):
     print(
         f"WARNING: no GPU found. The '{cfg.name}' preset needs {steps:,} env"
         f" steps, roughly {hours:.0f} h on this CPU (about"
-        f" {CPU_STEPS_PER_S:.0f} env steps/s). Use a GPU, or try"
-        " `--config=smoke`, which trains on 2 CPU cores in minutes.",
+        f" {CPU_STEPS_PER_S:.0f} env steps/s). Use a GPU, or "
+        + ("lower --config.ppo.num_timesteps." if cfg.name == "smoke" else
+           "try `--config=smoke`, which trains on 2 CPU cores in minutes."),
         file=sys.stderr, flush=True,
     )
 

@@ -1,6 +1,59 @@
-"""Test-wide settings, applied before mujoco or jax are imported."""
+"""Test-wide settings and the tiny training run several test files share."""
 
 import os
+import subprocess
+import sys
+
+import pytest
 
 # Headless rendering; must be set before mujoco is imported.
 os.environ.setdefault("MUJOCO_GL", "egl")
+
+# A few PPO iterations of 4 envs on the smoke preset: seconds per iteration.
+TINY = [
+    "--config=smoke",
+    "--no-progress",
+    "--config.ppo.num_envs=4",
+    "--config.ppo.batch_size=4",
+    "--config.ppo.num_minibatches=2",
+    "--config.ppo.unroll_length=8",
+    "--config.ppo.num_updates_per_batch=1",
+    "--config.ppo.policy_hidden_layer_sizes=(16,)",
+    "--config.ppo.value_hidden_layer_sizes=(16,)",
+    "--config.env.lidar.num_azimuth=2",
+    "--config.train.tensorboard=false",
+]
+PER_ITER = 4 * 2 * 8  # env steps per iteration: batch * minibatches * unroll
+
+
+@pytest.fixture(scope="session")
+def cache_env(tmp_path_factory):
+  """Environment for training subprocesses: a shared JAX compilation cache."""
+  env = dict(os.environ)
+  env.update({
+      "JAX_COMPILATION_CACHE_DIR": str(tmp_path_factory.mktemp("jaxcache")),
+      "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0",
+      "JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES": "-1",
+      "PYTHONUNBUFFERED": "1",
+  })
+  return env
+
+
+def train_tiny(env, workdir, *extra, check=True, timeout=900):
+  """Runs `python -m quadchair.train` on the tiny config, as a user would."""
+  cmd = [sys.executable, "-m", "quadchair.train", *TINY,
+         f"--workdir={workdir}", *extra]
+  proc = subprocess.run(cmd, env=env, capture_output=True, text=True,
+                        timeout=timeout, check=False)
+  if check and proc.returncode != 0:
+    raise AssertionError(f"{cmd} failed:\n{proc.stdout}\n{proc.stderr}")
+  return proc
+
+
+@pytest.fixture(scope="session")
+def straight(cache_env, tmp_path_factory):
+  """An uninterrupted tiny run of 4 iterations, checkpointing every 2."""
+  work = tmp_path_factory.mktemp("straight")
+  train_tiny(cache_env, work, f"--config.ppo.num_timesteps={4 * PER_ITER}",
+             f"--config.train.checkpoint_every_steps={2 * PER_ITER}")
+  return work

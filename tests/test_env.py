@@ -13,6 +13,7 @@ from quadchair import env as env_lib
 from quadchair import rewards
 from quadchair import scene
 from quadchair import sensors
+from quadchair import stairs
 
 B = 4
 
@@ -205,11 +206,14 @@ def test_curriculum_moves_and_scene_follows(env, fns):
       assert riser == pytest.approx(float(p.riser), abs=1e-7)
     else:
       assert abs(riser - c.kick_max) <= c.top_riser_jitter + 1e-6
-    # The simulated boxes have their tops at level * riser ...
+    # The simulated boxes have their tops at level * riser, or below the
+    # floor where that is lower than a real step ...
     for k, box in enumerate(env.built.solid_boxes):
       mocap = int(env.ids.box_mocap[k])
       top_z = float(data.mocap_pos[mocap][2]) + box.half_size[2]
-      assert top_z == pytest.approx(box.level * riser, abs=1e-5)
+      want = box.level * riser
+      want = stairs.SUNK_TOP if want < stairs.MIN_STEP else want
+      assert top_z == pytest.approx(want, abs=1e-5)
     # ... the goal sits at the level's distance from the nominal start ...
     start = env.built.start("ascent")
     assert float(info["goal_center"][0]) - start.x == pytest.approx(

@@ -21,4 +21,5 @@ def get_config():
   ppo.num_minibatches = 16
   ppo.unroll_length = 20
   ppo.num_updates_per_batch = 4
+  ppo.init_noise_std = 0.25  # gentler first exploration of the 121 kg robot
   return c

@@ -1,0 +1,119 @@
+"""Writes the three notebooks (run: python notebooks/make_notebooks.py).
+
+They read a training workdir from $QUADCHAIR_RUN (default runs/ascent) and a
+policy from $QUADCHAIR_POLICY (default: that workdir).
+"""
+
+import pathlib
+
+import nbformat
+
+HERE = pathlib.Path(__file__).parent
+
+SETUP = """import json, os, pathlib
+import matplotlib.pyplot as plt
+import numpy as np
+
+RUN = pathlib.Path(os.environ.get("QUADCHAIR_RUN", "../runs/ascent"))
+rows = [json.loads(l) for l in open(RUN / "metrics.jsonl")]
+steps = np.array([r["env_steps"] for r in rows])
+def series(key):
+    return np.array([np.nan if r.get(key) is None else r[key] for r in rows], float)
+print(f"{RUN}: {len(rows)} iterations, {steps[-1]:,} env steps")"""
+
+REWARDS = [
+    ("markdown", "# Reward terms over training\n\nEach term of the reward "
+     "(the paper's five and the named shaping terms), as the mean scaled "
+     "value per control step, and the episode return: the counterparts of "
+     "the paper's figures 25 (ascent) and 27 (descent). Set `QUADCHAIR_RUN` "
+     "to a training workdir."),
+    ("code", SETUP),
+    ("code", """terms = sorted(k for k in rows[-1] if k.startswith("reward/"))
+fig, axes = plt.subplots(len(terms) // 3 + 1, 3, figsize=(12, 3 * (len(terms) // 3 + 1)))
+for ax, key in zip(axes.flat, terms + ["episode/return"]):
+    ax.plot(steps / 1e6, series(key))
+    ax.set_title(key); ax.set_xlabel("env steps (M)")
+for ax in list(axes.flat)[len(terms) + 1:]:
+    ax.axis("off")
+fig.tight_layout()
+plt.show()"""),
+    ("code", """fig, ax = plt.subplots(figsize=(6, 3))
+ax.plot(steps / 1e6, series("episode/success"), label="success")
+ax.plot(steps / 1e6, series("episode/fall"), label="fall")
+ax.set_xlabel("env steps (M)"); ax.set_ylabel("fraction of episodes"); ax.legend()
+plt.show()"""),
+]
+
+CURRICULUM = [
+    ("markdown", "# Curriculum over training\n\nThe mean curriculum level of "
+     "the environments and its three parameters -- kick (riser) height, goal "
+     "distance and passenger mass -- over env steps: the paper's figure 24 "
+     "(distance and mass rise first, then the kick)."),
+    ("code", SETUP),
+    ("code", """fig, axes = plt.subplots(1, 4, figsize=(14, 3))
+for ax, (key, scale, label) in zip(axes, [
+        ("curriculum/level", 1, "level"),
+        ("curriculum/riser", 100, "kick height (cm)"),
+        ("curriculum/distance", 1, "goal distance (m)"),
+        ("curriculum/mass", 1, "passenger (kg)")]):
+    ax.plot(steps / 1e6, series(key) * scale)
+    ax.set_title(label); ax.set_xlabel("env steps (M)")
+fig.tight_layout()
+plt.show()"""),
+]
+
+ROLLOUT = [
+    ("markdown", "# A rollout in CPU MuJoCo\n\nOne evaluation episode of a "
+     "trained policy (`QUADCHAIR_POLICY`: a workdir, a checkpoint or an "
+     "exported policy) at full difficulty, its video and the passenger's "
+     "comfort: seat pitch and roll, vertical acceleration and its spectrum."),
+    ("code", """import os, pathlib
+os.environ.setdefault("MUJOCO_GL", "egl")
+import matplotlib.pyplot as plt
+import mediapy
+import numpy as np
+from quadchair import evaluate, render
+
+POLICY = os.environ.get("QUADCHAIR_POLICY", os.environ.get("QUADCHAIR_RUN", "../runs/ascent"))
+from quadchair import checkpoint
+meta = checkpoint.load_policy(POLICY)[2]
+worker = evaluate.Worker(POLICY, evaluate.Scenario(meta["task"]))
+renderer = render.Renderer(worker.sim.model, 320, 240, camera="track")
+frames, traces = [], {}
+row = worker.episode(0, frames=frames, renderer=renderer, traces=traces)
+renderer.close()
+print({k: row[k] for k in ("success", "fall", "time_s", "seat_pitch_peak_deg", "passenger_acc_z_rms", "passenger_acc_z_hz")})"""),
+    ("code", """render.use_bundled_ffmpeg()
+mediapy.show_video(frames, fps=25, width=320)"""),
+    ("code", """t = traces["time_s"]
+fig, axes = plt.subplots(1, 3, figsize=(14, 3))
+axes[0].plot(t, traces["seat_pitch_deg"], label="pitch")
+axes[0].plot(t, traces["seat_roll_deg"], label="roll")
+axes[0].set_xlabel("s"); axes[0].set_ylabel("seat (deg)"); axes[0].legend()
+axes[1].plot(t, traces["passenger_acc_z"])
+axes[1].set_xlabel("s"); axes[1].set_ylabel("passenger vertical acc (m/s^2)")
+acc = traces["passenger_acc_z"] - traces["passenger_acc_z"].mean()
+freq = np.fft.rfftfreq(len(acc), t[1] - t[0]) if len(acc) > 1 else np.zeros(1)
+axes[2].plot(freq, np.abs(np.fft.rfft(acc)))
+axes[2].set_xlabel("Hz"); axes[2].set_ylabel("|FFT|")
+fig.tight_layout()
+plt.show()"""),
+]
+
+
+def write(name, cells):
+  nb = nbformat.v4.new_notebook()
+  nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3",
+                               "language": "python"}
+  for kind, src in cells:
+    make = nbformat.v4.new_markdown_cell if kind == "markdown" else (
+        nbformat.v4.new_code_cell)
+    nb.cells.append(make(src))
+  nbformat.write(nb, HERE / name)
+
+
+if __name__ == "__main__":
+  write("rewards.ipynb", REWARDS)
+  write("curriculum.ipynb", CURRICULUM)
+  write("rollout.ipynb", ROLLOUT)
+  print("wrote rewards.ipynb, curriculum.ipynb, rollout.ipynb")

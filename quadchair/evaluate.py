@@ -1,0 +1,654 @@
+"""Evaluate a trained policy in C MuJoCo: success rates, comfort, videos.
+
+  python -m quadchair.evaluate CHECKPOINT --task ascent --episodes 200 \
+      --workers 2 --out report.json [--csv episodes.csv] [--video run.mp4]
+      [--riser 0.12] [--tread 0.30] [--steps 10] [--width 2.0]
+      [--mass 57] [--start-noise 0.15,10] [--config.env.KEY=VALUE ...]
+      [--mjx-episodes 64]
+
+CHECKPOINT is a training workdir, a checkpoints/<step> folder or an exported
+policy (models/policies/ascent). Episodes run in worker processes on CPU
+MuJoCo (`mj_step`) with the env's own TG / IK / observation code
+(quadchair.cpu_sim) and the policy's deterministic action; episode i uses
+seed `--seed + i`, so a report is reproducible and independent of the
+number of workers. The scene is the full-difficulty task unless overridden:
+riser = the curriculum's maximum, goal 7 m, the heaviest passenger.
+
+A grid (`--grid cells.json`, see `run_grid`) runs many such cells as one
+resumable job and writes one table.
+"""
+
+import argparse
+import csv
+import dataclasses
+import json
+import math
+import multiprocessing
+import os
+import pathlib
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+G = 9.81
+
+
+class EvalError(ValueError):
+  """Bad evaluation input; the message says what to fix."""
+
+
+# --------------------------------------------------------------------------
+# Configuration
+# --------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class Scenario:
+  """What to evaluate: overrides on the trained env config."""
+
+  task: str
+  riser: float | None = None  # m; None = the curriculum's maximum
+  tread: float | None = None
+  steps: int | None = None
+  width: float | None = None
+  mass: float | None = None  # kg; None = the curriculum's maximum
+  start_xy: float | None = None  # m
+  start_yaw_deg: float | None = None
+  extra: tuple = ()  # (dotted key under env, raw value) pairs
+
+
+def env_config(meta: dict, sc: Scenario):
+  """The evaluation env config: the trained one at full difficulty."""
+  import ml_collections  # pylint: disable=import-outside-toplevel
+
+  from quadchair import config as config_lib  # pylint: disable=import-outside-toplevel
+
+  cfg = ml_collections.ConfigDict(meta["config"])
+  env = cfg.env
+  if sc.task != env.task:
+    raise EvalError(
+        f"the checkpoint was trained for {env.task!r}, not {sc.task!r}:"
+        f" evaluate it with --task {env.task}"
+    )
+  cur = env.curriculum
+  cur.enabled = False
+  cur.top_riser_jitter = 0.0
+  if sc.riser is not None:
+    if sc.riser < 0:
+      raise EvalError(f"--riser {sc.riser}: must be >= 0")
+    cur.kick_max = float(sc.riser)
+  if sc.mass is not None:
+    if not 0 < sc.mass <= 200:
+      raise EvalError(f"--mass {sc.mass}: give a passenger mass in (0, 200] kg")
+    cur.mass_max = float(sc.mass)
+  if sc.tread is not None:
+    env.stairs.tread = float(sc.tread)
+  if sc.steps is not None:
+    env.stairs.num_steps = int(sc.steps)
+  if sc.width is not None:
+    env.stairs.width = float(sc.width)
+  if sc.start_xy is not None:
+    env.start.xy_noise = float(sc.start_xy)
+  if sc.start_yaw_deg is not None:
+    env.start.yaw_noise_deg = float(sc.start_yaw_deg)
+  # The curriculum is off: its minima only need to stay below the maxima.
+  cur.kick_min = min(cur.kick_min, cur.kick_max)
+  cur.mass_min = min(cur.mass_min, cur.mass_max)
+  env.stairs.max_riser = max(env.stairs.max_riser, cur.kick_max + 0.01)
+  if sc.extra:
+    try:
+      wrapped = config_lib.apply_overrides(
+          ml_collections.ConfigDict({"env": env.to_dict()}),
+          [(f"env.{k}" if not k.startswith("env.") else k, v)
+           for k, v in sc.extra],
+      )
+    except config_lib.ConfigError as e:
+      raise EvalError(str(e)) from None
+    env = wrapped.env
+  return env
+
+
+# --------------------------------------------------------------------------
+# One episode
+# --------------------------------------------------------------------------
+
+
+def _dominant_frequency(signal, dt):
+  """Frequency (Hz) of the largest non-DC spectral peak; nan if too short."""
+  x = np.asarray(signal) - np.mean(signal)
+  if len(x) < 16 or not np.any(x):
+    return math.nan
+  spec = np.abs(np.fft.rfft(x * np.hanning(len(x))))
+  freq = np.fft.rfftfreq(len(x), dt)
+  spec[0] = 0.0
+  return float(freq[int(np.argmax(spec))])
+
+
+class Worker:
+  """A CpuSim and a policy, reused across the episodes of one process."""
+
+  def __init__(self, checkpoint_path, scenario: Scenario):
+    import jax  # pylint: disable=import-outside-toplevel
+    import mujoco  # pylint: disable=import-outside-toplevel
+
+    from quadchair import checkpoint  # pylint: disable=import-outside-toplevel
+    from quadchair import cpu_sim  # pylint: disable=import-outside-toplevel
+    from quadchair import ppo  # pylint: disable=import-outside-toplevel
+
+    networks, params, meta = checkpoint.load_policy(checkpoint_path)
+    self.meta = meta
+    cfg = env_config(meta, scenario)
+    self.sim = cpu_sim.CpuSim(cfg)
+    sizes = {k: list(v) for k, v in self.sim.env.observation_size.items()}
+    if sizes != meta["observation_size"] or (
+        self.sim.env.action_size != meta["action_size"]
+    ):
+      raise EvalError(
+          f"checkpoint expects observation sizes {meta['observation_size']}"
+          f" and {meta['action_size']} actions; this scenario's env gives"
+          f" {sizes} and {self.sim.env.action_size} (an override changed"
+          " the sensors or the action layout)"
+      )
+    policy = ppo.make_inference_fn(networks)(params, deterministic=True)
+    self._policy = jax.jit(lambda obs: policy(obs, jax.random.PRNGKey(0))[0])
+    self._key = jax.random.PRNGKey
+    m = self.sim.model
+    self._acc_adr = m.sensor_adr[
+        mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, "passenger_acc")
+    ]
+    self._acc_site = m.site("passenger_pelvis").id
+    self._act_dofs = m.actuator_trnid[:, 0]
+
+  def episode(self, seed: int, frames=None, renderer=None, traces=None):
+    """Runs one episode; returns its row (dict).
+
+    Optionally renders into `frames` and appends per-decision time series
+    (seat pitch/roll in deg, passenger vertical acceleration) to `traces`.
+    """
+    sim = self.sim
+    obs = sim.reset(self._key(seed))
+    m, d = sim.model, sim.data
+    dt = sim.env.config.ctrl_dt
+    start = d.qpos[:2].copy()
+    goal_d0 = float(sim.info["goal_distance"])
+    seat_p, seat_r, acc_z, power = [], [], [], []
+    slips, slipping, touched = 0, np.zeros(4, bool), False
+    prev_toe = np.asarray(sim.last_readings.toe_pos)
+    steps, out, info = 0, None, sim.info
+    t0 = time.monotonic()
+    while True:
+      obs, out, info = sim.step(self._policy(obs))
+      steps += 1
+      r = sim.last_readings
+      seat_p.append(float(out["seat_pitch"]))
+      seat_r.append(float(out["seat_roll"]))
+      rot = d.site_xmat[self._acc_site].reshape(3, 3)
+      acc = rot @ d.sensordata[self._acc_adr:self._acc_adr + 3]
+      acc_z.append(acc[2] - G)  # the accelerometer reads a - g
+      power.append(np.sum(np.abs(d.actuator_force * d.qvel[self._act_dofs])))
+      # A slip: a loaded toe (> 100 N) sliding faster than 0.2 m/s.
+      speed = np.linalg.norm((r.toe_pos - prev_toe)[:, :2], axis=-1) / dt
+      loaded = np.linalg.norm(r.toe_force, axis=-1) > 100.0
+      now = loaded & (speed > 0.2)
+      slips += int(np.sum(now & ~slipping))
+      slipping, prev_toe = now, np.asarray(r.toe_pos)
+      touched |= bool(out["touched"])
+      if renderer is not None and steps % 2 == 0:
+        frames.append(renderer.frame(d, arrows=self._arrows(info)))
+      if bool(out["done"]):
+        break
+    success = bool(out["success"])
+    t_end = steps * dt
+    seat_p, seat_r = np.degrees(seat_p), np.degrees(seat_r)
+    if traces is not None:
+      traces.update(time_s=np.arange(1, steps + 1) * dt, seat_pitch_deg=seat_p,
+                    seat_roll_deg=seat_r, passenger_acc_z=np.array(acc_z))
+    return {
+        "seed": seed,
+        "riser_m": round(float(sim.info["riser"]), 4),
+        "mass_kg": round(float(sim.info["mass"]), 2),
+        "success": success,
+        "fall": bool(out["fell"]),
+        "timeout": bool(out["timeout"]),
+        "trunk_contact": touched,
+        "time_s": t_end,
+        "time_to_goal_s": t_end if success else math.nan,
+        "distance_made_good_m": goal_d0 - float(out["goal_distance"]),
+        "displacement_m": float(np.linalg.norm(d.qpos[:2] - start)),
+        "seat_pitch_peak_deg": float(np.max(np.abs(seat_p))),
+        "seat_pitch_rms_deg": float(np.sqrt(np.mean(seat_p**2))),
+        "seat_roll_peak_deg": float(np.max(np.abs(seat_r))),
+        "seat_roll_rms_deg": float(np.sqrt(np.mean(seat_r**2))),
+        "passenger_acc_z_rms": float(np.sqrt(np.mean(np.square(acc_z)))),
+        "passenger_acc_z_hz": _dominant_frequency(acc_z, dt),
+        "energy_j": float(np.sum(power) * dt),
+        "foot_slips": slips,
+        "episode_return": float(info["episode_return"]),
+        "wall_s": time.monotonic() - t0,
+    }
+
+  def _arrows(self, info):
+    d = self.sim.data
+    pos = d.xpos[self.sim.ids.trunk] + np.array([0, 0, 0.45])
+    nav = np.asarray(self.sim.env.nav_direction(info, np.float32(pos[:2])))
+    return [(pos, 0.6 * np.array([nav[0], nav[1], 0.0]), (0.1, 0.8, 0.1, 1))]
+
+
+_WORKER = None
+
+
+def _init_worker(path, scenario):
+  global _WORKER  # pylint: disable=global-statement
+  _WORKER = Worker(path, scenario)
+
+
+def _run_seed(seed):
+  return _WORKER.episode(seed)
+
+
+# --------------------------------------------------------------------------
+# Report
+# --------------------------------------------------------------------------
+
+
+def wilson(successes: int, n: int, z: float = 1.96):
+  """95 % Wilson score interval of a success rate."""
+  if n == 0:
+    return (math.nan, math.nan)
+  p = successes / n
+  denom = 1 + z * z / n
+  centre = (p + z * z / (2 * n)) / denom
+  half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+  return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def summarize(rows, scenario: Scenario, meta: dict) -> dict:
+  n = len(rows)
+  s = sum(r["success"] for r in rows)
+  lo, hi = wilson(s, n)
+
+  def stat(key, values=None):
+    v = np.array([r[key] for r in rows] if values is None else values, float)
+    v = v[np.isfinite(v)]
+    if not len(v):
+      return None
+    return {"mean": float(v.mean()), "p50": float(np.median(v)),
+            "p95": float(np.percentile(v, 95)), "max": float(v.max())}
+
+  return {
+      "checkpoint_env_steps": meta.get("env_steps"),
+      "scenario": dataclasses.asdict(scenario),
+      "episodes": n,
+      "success_rate": s / n if n else math.nan,
+      "success_ci95": [lo, hi],
+      "falls": sum(r["fall"] for r in rows),
+      "timeouts": sum(r["timeout"] for r in rows),
+      "trunk_contacts": sum(r["trunk_contact"] for r in rows),
+      "time_to_goal_s": stat("time_to_goal_s"),
+      "distance_made_good_m": stat("distance_made_good_m"),
+      "seat_pitch_peak_deg": stat("seat_pitch_peak_deg"),
+      "seat_pitch_rms_deg": stat("seat_pitch_rms_deg"),
+      "seat_roll_peak_deg": stat("seat_roll_peak_deg"),
+      "seat_roll_rms_deg": stat("seat_roll_rms_deg"),
+      "passenger_acc_z_rms": stat("passenger_acc_z_rms"),
+      "passenger_acc_z_hz": stat("passenger_acc_z_hz"),
+      "energy_j": stat("energy_j"),
+      "foot_slips": stat("foot_slips"),
+      "seeds": [r["seed"] for r in rows],
+  }
+
+
+def table(report: dict) -> str:
+  lo, hi = report["success_ci95"]
+
+  def m(key, fmt="{:.2f}"):
+    v = report.get(key)
+    return fmt.format(v["mean"]) if v else "-"
+
+  lines = [
+      f"episodes            {report['episodes']}",
+      f"success             {report['success_rate']:.3f}  (95% CI"
+      f" {lo:.3f}-{hi:.3f})",
+      f"falls / timeouts    {report['falls']} / {report['timeouts']}",
+      f"time to goal (s)    {m('time_to_goal_s')}",
+      f"distance made good  {m('distance_made_good_m')} m",
+      f"seat pitch peak/rms {m('seat_pitch_peak_deg', '{:.1f}')} /"
+      f" {m('seat_pitch_rms_deg', '{:.1f}')} deg",
+      f"seat roll peak/rms  {m('seat_roll_peak_deg', '{:.1f}')} /"
+      f" {m('seat_roll_rms_deg', '{:.1f}')} deg",
+      f"passenger acc z rms {m('passenger_acc_z_rms')} m/s^2 at"
+      f" {m('passenger_acc_z_hz', '{:.1f}')} Hz",
+  ]
+  return "\n".join(lines)
+
+
+def _write_atomic(path: pathlib.Path, text: str):
+  path.parent.mkdir(parents=True, exist_ok=True)
+  with tempfile.NamedTemporaryFile("w", dir=path.parent, delete=False,
+                                   suffix=".tmp") as f:
+    f.write(text)
+  os.replace(f.name, path)
+
+
+def write_csv(path: pathlib.Path, rows):
+  path.parent.mkdir(parents=True, exist_ok=True)
+  tmp = path.with_suffix(path.suffix + ".tmp")
+  with open(tmp, "w", newline="", encoding="utf-8") as f:
+    w = csv.DictWriter(f, fieldnames=list(rows[0]))
+    w.writeheader()
+    w.writerows(rows)
+  os.replace(tmp, path)
+
+
+def run_episodes(path, scenario: Scenario, episodes: int, workers: int,
+                 seed: int, progress=True):
+  """Runs `episodes` seeded episodes; rows sorted by seed."""
+  seeds = [seed + i for i in range(episodes)]
+  import tqdm  # pylint: disable=import-outside-toplevel
+
+  bar = tqdm.tqdm(total=episodes, unit="ep", disable=not progress)
+  if workers <= 1:
+    _init_worker(path, scenario)
+    rows = []
+    for s in seeds:
+      rows.append(_run_seed(s))
+      bar.update(1)
+    meta = _WORKER.meta
+  else:
+    ctx = multiprocessing.get_context("spawn")
+    with ctx.Pool(workers, _init_worker, (str(path), scenario)) as pool:
+      rows = []
+      for r in pool.imap_unordered(_run_seed, seeds):
+        rows.append(r)
+        bar.update(1)
+    from quadchair import checkpoint  # pylint: disable=import-outside-toplevel
+
+    meta = checkpoint.load_policy(path)[2]
+  bar.close()
+  rows.sort(key=lambda r: r["seed"])
+  return rows, meta
+
+
+def render_video(path, scenario: Scenario, seed: int, out: pathlib.Path,
+                 fps: int = 25):
+  """Renders one episode with the tracking camera and the nav direction."""
+  import mediapy  # pylint: disable=import-outside-toplevel
+
+  from quadchair import render  # pylint: disable=import-outside-toplevel
+
+  worker = Worker(path, scenario)
+  renderer = render.Renderer(worker.sim.model, 640, 480, camera="track")
+  frames = []
+  row = worker.episode(seed, frames=frames, renderer=renderer)
+  renderer.close()
+  render.use_bundled_ffmpeg()
+  out.parent.mkdir(parents=True, exist_ok=True)
+  mediapy.write_video(out, frames, fps=fps)
+  return row, len(frames)
+
+
+# --------------------------------------------------------------------------
+# MJX vs CPU
+# --------------------------------------------------------------------------
+
+
+def mjx_outcomes(path, scenario: Scenario, seeds) -> np.ndarray:
+  """Success (bool per seed) of the same episodes in MJX (the training sim).
+
+  Episode i starts exactly as CpuSim.reset(PRNGKey(seeds[i])) does; each
+  env's first episode end is recorded.
+  """
+  import jax  # pylint: disable=import-outside-toplevel
+  import jax.numpy as jp  # pylint: disable=import-outside-toplevel
+  import ml_collections  # pylint: disable=import-outside-toplevel
+  from brax.envs.base import State  # pylint: disable=import-outside-toplevel
+
+  from quadchair import checkpoint  # pylint: disable=import-outside-toplevel
+  from quadchair import curriculum  # pylint: disable=import-outside-toplevel
+  from quadchair import env as env_lib  # pylint: disable=import-outside-toplevel
+  from quadchair import ppo  # pylint: disable=import-outside-toplevel
+
+  networks, params, meta = checkpoint.load_policy(path)
+  env = env_lib.StairEnv(env_config(meta, scenario))
+  policy = ppo.make_inference_fn(networks)(params, deterministic=True)
+  keys = jax.vmap(jax.random.PRNGKey)(jp.asarray(seeds))
+  cur = curriculum.State(jp.zeros((), jp.int32), jp.zeros((), jp.int32),
+                         jp.zeros((), jp.int32))
+
+  def start(key):
+    data, info, obs = env._reset_episode(key, cur)  # pylint: disable=protected-access
+    zero = jp.zeros(())
+    return State(data, obs, zero, zero, env._zero_metrics(), info)  # pylint: disable=protected-access
+
+  state = jax.jit(jax.vmap(start))(keys)
+
+  @jax.jit
+  def chunk(carry):
+    def body(c, _):
+      s, finished, success = c
+      action, _ = policy(s.obs, jax.random.PRNGKey(0))
+      s = jax.vmap(env.step)(s, action)
+      done = s.done > 0
+      new = done & ~finished
+      success = success | (new & (s.metrics["episode/success"] > 0))
+      return (s, finished | done, success), None
+
+    return jax.lax.scan(body, carry, None, length=100)[0]
+
+  n = len(seeds)
+  carry = (state, jp.zeros(n, bool), jp.zeros(n, bool))
+  for _ in range(env.episode_steps // 100 + 1):
+    carry = chunk(carry)
+    if bool(jp.all(carry[1])):
+      break
+  return np.asarray(carry[2])
+
+
+def sampling_gap(cpu: np.ndarray, mjx: np.ndarray, z: float = 1.96) -> dict:
+  """Two-proportion test: is the CPU/MJX success gap beyond sampling error?"""
+  n1, n2 = len(cpu), len(mjx)
+  p1, p2 = float(np.mean(cpu)), float(np.mean(mjx))
+  pooled = (np.sum(cpu) + np.sum(mjx)) / (n1 + n2)
+  se = math.sqrt(max(pooled * (1 - pooled), 0.0) * (1 / n1 + 1 / n2))
+  gap = p2 - p1
+  return {"cpu_success": p1, "mjx_success": p2, "gap": gap,
+          "threshold": z * se, "significant": abs(gap) > z * se + 1e-12}
+
+
+# --------------------------------------------------------------------------
+# Grids
+# --------------------------------------------------------------------------
+
+GRID_AXES = ("task", "riser", "tread", "steps", "width", "mass", "seed")
+
+
+def grid_cells(spec: dict):
+  """Cartesian product of the grid's axes, as (cell id, values) pairs."""
+  axes = spec.get("axes", {})
+  unknown = sorted(set(axes) - set(GRID_AXES))
+  if unknown:
+    raise EvalError(
+        f"unknown grid axis {unknown[0]!r}: use {', '.join(GRID_AXES)}"
+    )
+  if "task" not in axes:
+    raise EvalError("a grid needs a 'task' axis")
+  names = [a for a in GRID_AXES if a in axes]
+  cells = [{}]
+  for name in names:
+    cells = [{**c, name: v} for c in cells for v in axes[name]]
+  return [(",".join(f"{k}={c[k]}" for k in names), c) for c in cells]
+
+
+def run_grid(spec: dict, out_dir: pathlib.Path, progress: bool = True):
+  """Runs every cell not yet on disk; returns the combined table rows.
+
+  spec = {"checkpoint": {"ascent": PATH, "descent": PATH} or PATH,
+          "episodes": N, "workers": W, "axes": {"task": [...], "riser": [...],
+          "mass": [...], "seed": [...]}}; a cell's episodes use seeds
+  seed * 100000 + i. Finished cells are kept in out_dir/cells/ and skipped
+  when the grid runs again, so an interrupted grid resumes.
+  """
+  cells = grid_cells(spec)
+  episodes = int(spec.get("episodes", 50))
+  workers = int(spec.get("workers", 1))
+  ckpt = spec.get("checkpoint")
+  table_rows = []
+  for cell_id, cell in cells:
+    path = out_dir / "cells" / f"{cell_id}.json"
+    if path.is_file():
+      report = json.loads(path.read_text())
+    else:
+      task = cell["task"]
+      source = ckpt[task] if isinstance(ckpt, dict) else ckpt
+      if source is None:
+        raise EvalError(f"grid has no checkpoint for task {task!r}")
+      sc = Scenario(task, cell.get("riser"), cell.get("tread"),
+                    cell.get("steps"), cell.get("width"), cell.get("mass"))
+      rows, meta = run_episodes(source, sc, episodes, workers,
+                                int(cell.get("seed", 0)) * 100000,
+                                progress=progress)
+      report = summarize(rows, sc, meta)
+      report["rows"] = rows
+      _write_atomic(path, json.dumps(report, indent=1))
+    lo, hi = report["success_ci95"]
+    table_rows.append({
+        **cell,
+        "episodes": report["episodes"],
+        "success": round(report["success_rate"], 4),
+        "ci95_lo": round(lo, 4),
+        "ci95_hi": round(hi, 4),
+        "falls": report["falls"],
+        "timeouts": report["timeouts"],
+        "time_to_goal_s": (report["time_to_goal_s"] or {}).get("mean"),
+        "seat_pitch_peak_deg": report["seat_pitch_peak_deg"]["mean"],
+        "passenger_acc_z_rms": report["passenger_acc_z_rms"]["mean"],
+    })
+  write_csv(out_dir / "table.csv", table_rows)
+  return table_rows
+
+
+def _grid_main(args) -> int:
+  try:
+    spec = json.loads(args.grid.read_text())
+  except (OSError, json.JSONDecodeError) as e:
+    raise EvalError(f"cannot read grid {args.grid}: {e}") from None
+  out_dir = args.grid_dir or args.grid.with_suffix("")
+  rows = run_grid(spec, out_dir, progress=not args.no_progress)
+  keys = list(rows[0])
+  print(" | ".join(keys))
+  for r in rows:
+    print(" | ".join(str(r[k]) for k in keys))
+  print(f"wrote {out_dir / 'table.csv'}")
+  return 0
+
+
+# --------------------------------------------------------------------------
+# CLI
+# --------------------------------------------------------------------------
+
+
+def _parse(argv):
+  p = argparse.ArgumentParser(
+      prog="python -m quadchair.evaluate", description=__doc__.splitlines()[0],
+      formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__,
+  )
+  p.add_argument("checkpoint", nargs="?")
+  p.add_argument("--task", choices=("ascent", "descent"))
+  p.add_argument("--episodes", type=int, default=100)
+  p.add_argument("--workers", type=int, default=1)
+  p.add_argument("--seed", type=int, default=0)
+  p.add_argument("--out", type=pathlib.Path)
+  p.add_argument("--csv", type=pathlib.Path)
+  p.add_argument("--video", type=pathlib.Path)
+  p.add_argument("--riser", type=float)
+  p.add_argument("--tread", type=float)
+  p.add_argument("--steps", type=int)
+  p.add_argument("--width", type=float)
+  p.add_argument("--mass", type=float)
+  p.add_argument("--start-noise", help="XY_M,YAW_DEG, e.g. 0.15,10")
+  p.add_argument("--grid", type=pathlib.Path,
+                 help="JSON grid of cells; see quadchair.evaluate.run_grid")
+  p.add_argument("--grid-dir", type=pathlib.Path)
+  p.add_argument("--mjx-episodes", type=int, default=0,
+                 help="also run the first N episodes in MJX and report"
+                 " whether the MJX and CPU success rates differ beyond the"
+                 " sampling error")
+  p.add_argument("--no-progress", action="store_true")
+  args, rest = p.parse_known_args(argv)
+  extra = []
+  for a in rest:
+    if not a.startswith("--config.") or "=" not in a:
+      raise EvalError(f"unknown argument {a!r}; see --help")
+    key, raw = a[len("--config."):].split("=", 1)
+    extra.append((key, raw))
+  return args, tuple(extra)
+
+
+def _scenario(args, extra) -> Scenario:
+  xy = yaw = None
+  if args.start_noise:
+    try:
+      xy, yaw = (float(v) for v in args.start_noise.split(","))
+    except ValueError:
+      raise EvalError("--start-noise wants XY_M,YAW_DEG, e.g. 0.15,10") from None
+  return Scenario(args.task, args.riser, args.tread, args.steps, args.width,
+                  args.mass, xy, yaw, extra)
+
+
+def main(argv=None) -> int:
+  args, extra = _parse(sys.argv[1:] if argv is None else argv)
+  if args.grid:
+    return _grid_main(args)
+  if not args.checkpoint or not args.task:
+    raise EvalError("give CHECKPOINT and --task (ascent or descent)")
+  if args.episodes < 1 or args.workers < 1:
+    raise EvalError("--episodes and --workers must be at least 1")
+  path = pathlib.Path(args.checkpoint)
+  from quadchair import checkpoint  # pylint: disable=import-outside-toplevel
+
+  meta = checkpoint.load_policy(path)[2]  # fail fast, in one line
+  scenario = _scenario(args, extra)
+  env_config(meta, scenario)  # validates overrides before workers start
+  rows, meta = run_episodes(path, scenario, args.episodes, args.workers,
+                            args.seed, progress=not args.no_progress)
+  report = summarize(rows, scenario, meta)
+  if args.mjx_episodes:
+    n = min(args.mjx_episodes, len(rows))
+    mjx = mjx_outcomes(path, scenario, [r["seed"] for r in rows[:n]])
+    cpu = np.array([r["success"] for r in rows[:n]])
+    report["mjx_vs_cpu"] = {"episodes": n, **sampling_gap(cpu, mjx)}
+  print(table(report))
+  if "mjx_vs_cpu" in report:
+    g = report["mjx_vs_cpu"]
+    flag = "BEYOND sampling error" if g["significant"] else "within sampling error"
+    print(f"MJX vs CPU success ({g['episodes']} episodes): {g['mjx_success']:.3f}"
+          f" vs {g['cpu_success']:.3f}, gap {g['gap']:+.3f} ({flag})")
+  if args.out:
+    _write_atomic(args.out, json.dumps(report, indent=1))
+    print(f"wrote {args.out}")
+  if args.csv:
+    write_csv(args.csv, rows)
+    print(f"wrote {args.csv}")
+  if args.video:
+    row, n = render_video(path, scenario, args.seed, args.video)
+    print(f"wrote {args.video} ({n} frames, success={row['success']})")
+  return 0
+
+
+def run(argv=None) -> int:
+  from quadchair import checkpoint  # pylint: disable=import-outside-toplevel
+  from quadchair import stairs  # pylint: disable=import-outside-toplevel
+
+  try:
+    return main(argv)
+  except (EvalError, checkpoint.CheckpointError, stairs.StairError) as e:
+    print(f"error: {e}", file=sys.stderr)
+    return 2
+
+
+if __name__ == "__main__":
+  sys.exit(run())

@@ -1,0 +1,197 @@
+"""The training CLI (issue 5): checkpoints, exact resume, SIGTERM, overrides.
+
+Training runs go through `python -m quadchair.train` in subprocesses (as a
+user runs it), with a shared JAX compilation cache so later runs skip most
+of the compile time. The runs are tiny: a few PPO iterations of 4 envs.
+"""
+
+import json
+import pathlib
+import signal
+import subprocess
+import sys
+import time
+
+import jax
+import numpy as np
+import pytest
+
+from conftest import PER_ITER
+from conftest import TINY
+from conftest import train_tiny
+
+from quadchair import checkpoint
+from quadchair import config as config_lib
+from quadchair import train
+
+
+def _policy_leaves(path):
+  _, params, meta = checkpoint.load_policy(path)
+  return jax.tree_util.tree_leaves(params), meta
+
+
+def test_tiny_run_trains_checkpoints_and_logs(straight):
+  steps = sorted(int(p.name) for p in (straight / "checkpoints").iterdir()
+                 if p.name.isdigit())
+  assert steps == [2 * PER_ITER, 4 * PER_ITER]
+  lines = [json.loads(l) for l in open(straight / "metrics.jsonl")]
+  assert [l["env_steps"] for l in lines] == [PER_ITER * i for i in (1, 2, 3, 4)]
+  for key in ("reward/lin_vel", "reward/goal", "episode/return",
+              "curriculum/level", "curriculum/riser", "curriculum/mass",
+              "curriculum/distance", "loss/policy_loss", "loss/entropy_loss",
+              "time/sps", "time/wall"):
+    assert key in lines[-1], key
+  summary = json.loads((straight / "summary.json").read_text())
+  assert summary["env_steps"] == 4 * PER_ITER and not summary["stopped_early"]
+
+
+def test_resume_matches_uninterrupted_run(straight, cache_env, tmp_path):
+  train_tiny(cache_env, tmp_path, f"--config.ppo.num_timesteps={2 * PER_ITER}",
+         f"--config.train.checkpoint_every_steps={2 * PER_ITER}")
+  train_tiny(cache_env, tmp_path, "--resume",
+         f"--config.ppo.num_timesteps={4 * PER_ITER}",
+         f"--config.train.checkpoint_every_steps={2 * PER_ITER}")
+  resumed, meta_r = _policy_leaves(tmp_path)
+  direct, meta_d = _policy_leaves(straight)
+  assert meta_r["env_steps"] == meta_d["env_steps"] == 4 * PER_ITER
+  for a, b in zip(resumed, direct):
+    np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
+def test_checkpoint_loads_for_inference(straight):
+  from quadchair import env as env_lib  # pylint: disable=import-outside-toplevel
+  from quadchair import ppo  # pylint: disable=import-outside-toplevel
+
+  networks, params, meta = checkpoint.load_policy(straight)
+  import ml_collections  # pylint: disable=import-outside-toplevel
+
+  env = env_lib.StairEnv(ml_collections.ConfigDict(meta["config"]).env)
+  obs = jax.jit(env.reset)(jax.random.PRNGKey(0)).obs
+  policy = ppo.make_inference_fn(networks)(params, deterministic=True)
+  action, _ = policy(obs, jax.random.PRNGKey(1))
+  assert action.shape == (env.action_size,)
+  assert np.all(np.isfinite(np.asarray(action)))
+
+
+def test_existing_workdir_is_never_overwritten(straight, cache_env):
+  before = sorted(p.name for p in (straight / "checkpoints").iterdir())
+  proc = train_tiny(cache_env, straight, check=False)
+  assert proc.returncode == 2
+  assert "already holds checkpoints" in proc.stderr
+  assert sorted(p.name for p in (straight / "checkpoints").iterdir()) == before
+
+
+def test_resume_with_other_config_is_refused(straight, cache_env):
+  proc = train_tiny(cache_env, straight, "--resume",
+                "--config.ppo.learning_rate=0.5", check=False)
+  assert proc.returncode == 2
+  assert "config differs from the checkpoint's at ppo.learning_rate" in (
+      proc.stderr
+  )
+
+
+def test_damaged_checkpoint_gives_a_clear_error(straight, tmp_path):
+  import shutil  # pylint: disable=import-outside-toplevel
+
+  copy = tmp_path / "damaged"
+  shutil.copytree(straight, copy)
+  step_dir = copy / "checkpoints" / str(4 * PER_ITER)
+  for f in (step_dir / "policy").rglob("*"):
+    if f.is_file():
+      f.write_bytes(b"garbage")
+  with pytest.raises(checkpoint.CheckpointError, match="cannot be restored"):
+    checkpoint.load_policy(step_dir)
+  with pytest.raises(checkpoint.CheckpointError, match="does not exist"):
+    checkpoint.load_policy(tmp_path / "nowhere")
+
+
+def test_sigterm_writes_a_loadable_checkpoint(cache_env, tmp_path):
+  cmd = [sys.executable, "-m", "quadchair.train", *TINY,
+         f"--workdir={tmp_path}", "--config.ppo.num_timesteps=100000000",
+         "--config.train.checkpoint_every_steps=100000000"]
+  # Files, not pipes: XLA's cache-hit logging would fill an unread pipe.
+  out_file = open(tmp_path / "stdout.txt", "w+", encoding="utf-8")
+  err_file = open(tmp_path / "stderr.txt", "w+", encoding="utf-8")
+  proc = subprocess.Popen(cmd, env=cache_env, stdout=out_file,
+                          stderr=err_file, text=True)
+  metrics = tmp_path / "metrics.jsonl"
+  deadline = time.monotonic() + 600
+  while time.monotonic() < deadline and proc.poll() is None:
+    if metrics.is_file() and metrics.read_text().count("\n") >= 2:
+      break
+    time.sleep(1)
+  assert proc.poll() is None, (tmp_path / "stderr.txt").read_text()
+  proc.send_signal(signal.SIGTERM)
+  proc.wait(timeout=300)
+  out_file.close()
+  err_file.close()
+  assert proc.returncode == 0, (tmp_path / "stderr.txt").read_text()
+  summary = json.loads((tmp_path / "summary.json").read_text())
+  assert summary["stopped_early"]
+  leaves, meta = _policy_leaves(tmp_path)
+  assert meta["env_steps"] == summary["env_steps"] >= 2 * PER_ITER
+  assert leaves
+
+
+def test_two_host_devices(cache_env, tmp_path):
+  env = {**cache_env,
+         "XLA_FLAGS": "--xla_force_host_platform_device_count=2"}
+  train_tiny(env, tmp_path, f"--config.ppo.num_timesteps={PER_ITER}")
+  _, meta = _policy_leaves(tmp_path)
+  assert meta["device_count"] == 2 and meta["env_steps"] == PER_ITER
+
+
+# ----------------------------------------------------------------- config --
+
+
+def test_bare_preset_and_dotted_overrides():
+  args, overrides = train.parse_args(
+      ["--config=ascent", "--config.ppo.num_timesteps=2e7",
+       "--config.env.curriculum.enabled=false",
+       "--config.env.lidar.layers_deg=(0.0,10.0)"]
+  )
+  cfg = config_lib.apply_overrides(config_lib.load_preset(args.config),
+                                   overrides)
+  assert cfg.ppo.num_timesteps == 20_000_000
+  assert cfg.env.curriculum.enabled is False
+  assert tuple(cfg.env.lidar.layers_deg) == (0.0, 10.0)
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--config=acent"], "unknown preset 'acent'"),
+        (["--config.ppo.num_envz=8"], "did you mean ppo.num_envs"),
+        (["--config.ppo.num_envs=many"], "expected int"),
+        (["--config.env.curriculum.enabled=maybe"], "expected bool"),
+        (["--config.ppo.num_envs=3"], "not divisible by the 2 devices"),
+        (["--config.ppo.num_envs=4096", "--config.ppo.batch_size=100",
+          "--config.ppo.num_minibatches=3"], "must be a multiple"),
+        (["--wokdir=x"], "unknown argument"),
+    ],
+)
+def test_bad_input_is_one_line(argv, message, capsys, monkeypatch):
+  monkeypatch.setattr(jax, "local_devices", lambda: [object(), object()])
+  code = train.run(["--config=smoke", *argv] if argv[0] != "--config=acent"
+                   else argv)
+  err = capsys.readouterr().err.strip()
+  assert code == 2
+  assert message in err and "\n" not in err, err
+
+
+def test_cpu_warning_points_to_smoke(capsys):
+  from quadchair import ppo  # pylint: disable=import-outside-toplevel
+
+  cfg = config_lib.load_preset("ascent")
+
+  class FakeTrainer:
+    devices = jax.local_devices()
+
+  train._banner(cfg, FakeTrainer(), on_cpu=True)  # pylint: disable=protected-access
+  err = capsys.readouterr().err
+  assert "no GPU found" in err and "--config=smoke" in err and " h " in err
+  del ppo
+
+
+def test_paths_are_inside_the_repo():
+  assert pathlib.Path(config_lib.PRESET_DIR, "ascent.py").is_file()
