@@ -171,7 +171,7 @@ class Worker:
     """
     sim = self.sim
     obs = sim.reset(self._key(seed))
-    m, d = sim.model, sim.data
+    d = sim.data
     dt = sim.env.config.ctrl_dt
     start = d.qpos[:2].copy()
     goal_d0 = float(sim.info["goal_distance"])
@@ -404,7 +404,6 @@ def mjx_outcomes(path, scenario: Scenario, seeds) -> np.ndarray:
   """
   import jax  # pylint: disable=import-outside-toplevel
   import jax.numpy as jp  # pylint: disable=import-outside-toplevel
-  import ml_collections  # pylint: disable=import-outside-toplevel
   from brax.envs.base import State  # pylint: disable=import-outside-toplevel
 
   from quadchair import checkpoint  # pylint: disable=import-outside-toplevel

@@ -1,0 +1,958 @@
+"""The whole trip in CPU MuJoCo: drive, find the stairs, climb, drive on.
+
+  python -m quadchair.trip --task ascent --policy models/policies/ascent \
+      --out runs/trip_ascent [--seed 0] [--mass 57] [--riser 0.12] \
+      [--climb-goal-index I] [--fps 10] [--no-video]
+
+writes OUT/report.json and OUT/trip.mp4; exits 0 when the trip reached its
+goal, 1 when it did not, 2 on bad input.
+
+Scene (`trip_spec`): a corridor, the paper's straight staircase, its landing
+and a second corridor on the landing; the env's StairSpec with a longer
+floor before the first riser and a longer landing. Ascent starts on the
+lower floor and ends on the landing; descent the other way round. The robot
+faces +x throughout: descent drives and walks backwards, the seat turned to
+face the travel direction (the reference's descent, unity_reference.md 2).
+
+Phases, in order (`PHASES`), each a public method of `Trip`:
+  drive       on wheels (wheeled.SwerveDrive) along the corridor at CRUISE.
+              The two side LiDARs scan the floor in their sagittal planes
+              (`lidar_scan`, `detect_stairs`); from the first riser's face
+              (ascent) or from the gap past the top edge (descent, where
+              rays that should hit a level floor return nothing or hit
+              lower) the robot brakes to a stop where the walking transition
+              will leave it at the stair policy's start (2 m before the first
+              riser, 1.8 m onto the landing). Without a LiDAR detection (a
+              staircase of riser 0) it stops where the map puts the stairs;
+              the report says which it used (events.stop_source).
+  to_walk     wheeled posture -> walking stance (wheeled.wheel_to_walk).
+  climb       the stair policy in the env's own control loop until the env's
+              goal (success) or a fall or its time limit. The loop is
+              `cpu_sim.CpuSim.step`'s, written out here (`Climber`) so every
+              physics step is recorded and the episode starts from the
+              robot's actual state instead of a reset.
+  settle      the TG amplitude ramps to zero, the feet come to the stance.
+  to_wheel    walking stance -> wheeled posture (wheeled.walk_to_wheel).
+  drive_goal  on wheels to the trip goal, braking to a stop inside it.
+
+Localisation is the simulator's trunk pose (the env's navigation does the
+same); only the stair detection uses the LiDAR.
+
+report.json: per phase, duration (s), distance (m, the trunk's path in the
+plane), energy (J: the integral of sum |tau qdot| over the 28 actuated
+joints -- 12 walking, 4 steering, 4 wheel, 8 chair -- with tau the servo
+torque = actuator force + the servo's damping, which the MJCF models as
+joint damping; `energy_positive_J` integrates only tau qdot > 0,
+`energy_by_group_J` splits it into legs / steering / wheels / chair),
+energy per metre, passenger vertical acceleration RMS (m/s^2, gravity
+removed) and its dominant frequency (Hz) from the `passenger_acc`
+accelerometer, seat pitch peak and RMS (deg); the same per mode (`modes`: wheels = drive +
+drive_goal, walking = climb, transitions = the rest); the transitions' peak
+trunk roll/pitch, seat pitch and legs in contact against wheeled's bounds;
+overall success, time and the failure reason.
+"""
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import argparse  # pylint: disable=g-import-not-at-top,wrong-import-position
+import copy  # pylint: disable=wrong-import-position
+import dataclasses  # pylint: disable=wrong-import-position
+import json  # pylint: disable=wrong-import-position
+import math  # pylint: disable=wrong-import-position
+import pathlib  # pylint: disable=wrong-import-position
+from typing import Callable  # pylint: disable=wrong-import-position
+
+import jax  # pylint: disable=wrong-import-position
+import jax.numpy as jp  # pylint: disable=wrong-import-position
+import ml_collections  # pylint: disable=wrong-import-position
+import mujoco  # pylint: disable=wrong-import-position
+import numpy as np  # pylint: disable=wrong-import-position
+
+from quadchair import constants  # pylint: disable=wrong-import-position
+from quadchair import cpu_sim  # pylint: disable=wrong-import-position
+from quadchair import curriculum  # pylint: disable=wrong-import-position
+from quadchair import env as env_lib  # pylint: disable=wrong-import-position
+from quadchair import gait  # pylint: disable=wrong-import-position
+from quadchair import kinematics  # pylint: disable=wrong-import-position
+from quadchair import posture  # pylint: disable=wrong-import-position
+from quadchair import scene  # pylint: disable=wrong-import-position
+from quadchair import sensors  # pylint: disable=wrong-import-position
+from quadchair import stairs  # pylint: disable=wrong-import-position
+from quadchair import wheeled  # pylint: disable=wrong-import-position
+
+PHASES = ("drive", "to_walk", "climb", "settle", "to_wheel", "drive_goal")
+MODES = {
+    "wheels": ("drive", "drive_goal"),
+    "walking": ("climb",),
+    "transitions": ("to_walk", "settle", "to_wheel"),
+}
+G = 9.81  # m/s^2
+CRUISE = 1.0  # m/s on wheels
+BRAKE = 0.8  # m/s^2, planned deceleration to a stop
+STOP_TOL = 0.005  # m, a stop this close to its target is done
+LANE_GAIN = 1.0  # 1/s, lateral offset -> sideways speed
+HEADING_GAIN = 1.5  # 1/s, heading error -> yaw rate
+START_SETTLE_S = 1.0  # s on the wheels before the trip (not recorded)
+SCAN_PERIOD = 0.1  # s between stair scans while driving
+SCAN_STEP_DEG = 0.25  # deg between the stair finder's rays
+SCAN_AZIMUTH_DEG = (185.0, 355.0)  # rear-down .. forward-down, sagittal
+SCAN_RANGE = 3.5  # m, the LiDAR clip of the reference (sensors.lidar_config)
+STEP_THRESHOLD = 0.04  # m, a hit this far above/below the floor is a step
+NEAR_M = 0.8  # m, hits this close (along travel) define the floor level
+AHEAD_M = 0.3  # m, stairs are looked for beyond this (along travel)
+RANGE_MARGIN = 0.2  # m, rays expected to hit within range minus this
+MAP_MARGIN = 0.2  # m, map fallback begins this before the braking point
+SETTLE_S = 0.3  # s, TG amplitude ramp-down after the climb
+REST_S = 0.5  # s of stillness after each transition
+STILL_SPEED = 0.05  # m/s, trunk speed below which the robot is at rest
+STILL_S = 0.5  # s, at rest this long without a break counts as still
+STILL_MAX_S = 6.0  # s, longest wait for rest after the climb
+PLANT_SPEED = 0.02  # m/s, a toe without contact is lowered this fast
+PLANT_MAX_S = 1.0  # s, at most (2 cm)
+PLANT_LOAD = 100.0  # N, a planted toe carries at least this
+MAX_TILT = math.radians(45.0)  # rad, a fall on wheels (the env's limit)
+GOAL_HALF = 0.5  # m, the trip goal is a 1 m x 1 m square (the paper's)
+DRIVE_MAX_S = 120.0  # s, a drive that has not stopped by then fails
+Policy = Callable[[dict], np.ndarray]
+
+
+def trip_spec(riser: float = 0.12, floor_length: float = 8.0,
+              landing_length: float = 8.0, **kw) -> stairs.StairSpec:
+  """The paper's staircase between a corridor and a long landing."""
+  return stairs.StairSpec(riser=riser, floor_length=floor_length,
+                          landing_length=landing_length, **kw)
+
+
+@dataclasses.dataclass(frozen=True)
+class TripConfig:
+  """What to run. Lengths in m, mass in kg."""
+
+  task: str = "ascent"
+  spec: stairs.StairSpec = dataclasses.field(default_factory=trip_spec)
+  mass: float = 57.0
+  seed: int = 0
+  margin: float = 1.0  # start and goal this far from the corridor ends
+  climb_goal_index: int | None = None  # env goal; None = the full 7 m
+  fps: float = 10.0  # video frames per simulated second; 0 = no video
+  width: int = 480
+  height: int = 360
+
+
+def env_config(task: str, spec: stairs.StairSpec, base=None):
+  """The stair env's config on the trip scene; `base` = a trained env's."""
+  c = env_lib.default_config(task) if base is None else (
+      ml_collections.ConfigDict(base.to_dict()))
+  if c.task != task:
+    raise ValueError(
+        f"the policy was trained for {c.task!r}, not {task!r}: run the trip"
+        f" with --task {c.task}"
+    )
+  c.stairs = ml_collections.ConfigDict(dict(vars(spec)))
+  c.stairs.max_riser = max(c.stairs.max_riser, c.curriculum.kick_max
+                           + c.curriculum.top_riser_jitter)
+  return c
+
+
+# ---------------------------------------------------------------------------
+# Stair detection
+# ---------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class Scan:
+  """One sweep of both LiDARs (world frame)."""
+
+  origins: np.ndarray  # (2, 3) [right, left] scanner positions
+  dirs: np.ndarray  # (2, N, 3) unit ray directions
+  dist: np.ndarray  # (2, N) m; inf where nothing is hit within range
+  max_range: float
+
+  def points(self) -> np.ndarray:
+    """(2, N, 3) hit points (nan where nothing was hit)."""
+    d = np.where(np.isfinite(self.dist), self.dist, np.nan)
+    return self.origins[:, None, :] + self.dirs * d[..., None]
+
+
+def scan_directions(step_deg: float = SCAN_STEP_DEG) -> np.ndarray:
+  """(N, 3) trunk-frame rays of the stair finder: one sagittal fan.
+
+  The scanners are hemispherical (RS-Bpearl class); the policy reads only a
+  sparse fan of them (sensors.lidar_config), the stair finder their layer
+  in the sagittal plane from 5 deg below the rearward horizon, through
+  straight down, to 5 deg below the forward horizon.
+  """
+  lo, hi = SCAN_AZIMUTH_DEG
+  az = np.radians(np.arange(lo, hi + 1e-9, step_deg))
+  return np.stack([np.cos(az), np.zeros_like(az), np.sin(az)], axis=-1)
+
+
+def lidar_scan(model, data, ids, body_dirs=None,
+               max_range: float = SCAN_RANGE) -> Scan:
+  """Casts the stair finder's rays from both LiDAR sites (scene geoms)."""
+  body_dirs = scan_directions() if body_dirs is None else body_dirs
+  rot = data.xmat[ids.trunk].reshape(3, 3)
+  dirs = body_dirs @ rot.T
+  n = len(dirs)
+  group = np.array(
+      [int(g == constants.SCENE_GEOM_GROUP) for g in range(6)], np.uint8)
+  origins = np.stack([data.site_xpos[s] for s in ids.lidar_sites])
+  dist = np.empty((2, n))
+  geomid = np.empty(n, np.int32)
+  for s in range(2):
+    mujoco.mj_multiRay(model, data, origins[s], dirs.reshape(-1), group, 1,
+                       -1, geomid, dist[s], None, n, max_range)
+  dist = np.where((dist < 0) | (dist > max_range), np.inf, dist)
+  return Scan(origins, np.broadcast_to(dirs, (2, n, 3)).copy(), dist,
+              max_range)
+
+
+def detect_stairs(scan: Scan, origin, direction, up: bool):
+  """Distance (m) ahead of `origin` along `direction` to the stairs, or None.
+
+  Args:
+    scan: a LiDAR sweep.
+    origin: (3,) trunk position (world).
+    direction: (2,) unit travel direction in the plane.
+    up: True for a riser ahead (ascent), False for a drop (descent).
+
+  The floor level is the median height of the hits within NEAR_M of the
+  trunk. Ascent: the nearest hit more than STEP_THRESHOLD above it (the
+  first riser's face). Descent: the rays pointing ahead and down, taken in
+  the order in which they would meet a level floor; the first one that
+  should hit the floor within range but returns nothing or hits more than
+  STEP_THRESHOLD below it looks past the edge, which lies beyond the last
+  level hit before it: that hit's distance is returned (the safe side,
+  short by at most the spacing of the rays' footprints there).
+  """
+  direction = np.asarray(direction, float)
+  origin = np.asarray(origin, float)
+  pts = scan.points()
+  hit = np.isfinite(scan.dist)
+  along = np.where(hit, (pts[..., :2] - origin[:2]) @ direction, np.nan)
+  near = hit & (np.abs(np.nan_to_num(along, nan=1e9)) < NEAR_M)
+  if not np.any(near):
+    return None
+  floor = float(np.median(pts[near][:, 2]))
+  rise = pts[..., 2] - floor
+  if up:
+    step = hit & (np.nan_to_num(along) > AHEAD_M) & (
+        np.nan_to_num(rise) > STEP_THRESHOLD)
+    return float(np.min(along[step])) if np.any(step) else None
+  best = None
+  for s in range(scan.dirs.shape[0]):
+    v = scan.dirs[s]
+    ahead = v[:, :2] @ direction
+    height = scan.origins[s, 2] - floor
+    ok = (ahead > 1e-6) & (v[:, 2] < -1e-6)
+    expect = np.where(ok, height / np.maximum(-v[:, 2], 1e-9), np.inf)
+    ok &= expect <= scan.max_range - RANGE_MARGIN
+    start = (scan.origins[s, :2] - origin[:2]) @ direction
+    order = np.argsort(np.where(ok, start + expect * ahead, np.inf))
+    last = None
+    for i in order[:int(np.sum(ok))]:
+      if hit[s, i] and abs(rise[s, i]) <= STEP_THRESHOLD:
+        last = float(along[s, i])
+      elif not hit[s, i] or rise[s, i] < -STEP_THRESHOLD:
+        if last is not None and last > AHEAD_M:
+          best = last if best is None else min(best, last)
+        break
+  return best
+
+
+# ---------------------------------------------------------------------------
+# Recording
+# ---------------------------------------------------------------------------
+
+
+def dominant_frequency(signal, dt: float, fmin: float = 0.5,
+                       fmax: float = 20.0):
+  """Frequency (Hz) of the largest spectral peak in [fmin, fmax], or None.
+
+  None when the record is shorter than two periods of `fmin` or the signal
+  is flat (standard deviation under 1e-3).
+  """
+  x = np.asarray(signal, float)
+  if len(x) * dt < 2.0 / fmin or np.std(x) < 1e-3:
+    return None
+  x = (x - x.mean()) * np.hanning(len(x))
+  spec = np.abs(np.fft.rfft(x))
+  freq = np.fft.rfftfreq(len(x), dt)
+  band = (freq >= fmin) & (freq <= fmax)
+  return float(freq[band][np.argmax(spec[band])])
+
+
+_SAMPLE_KEYS = ("power", "power_pos", "power_groups", "xy", "acc_z",
+                "seat_pitch")
+# Actuator groups of the energy split (scene.Ids fields).
+GROUPS = ("legs", "steering", "wheels", "chair")
+
+
+def actuator_groups(ids) -> dict[str, np.ndarray]:
+  """Actuator ids per GROUPS entry: legs = hip ab/ad, hip pitch, knee."""
+  return {
+      "legs": ids.leg_act[:, [0, 1, 3]].reshape(-1),
+      "steering": ids.leg_act[:, 2],
+      "wheels": np.asarray(ids.wheel_act),
+      "chair": np.asarray(ids.chair_act),
+  }
+
+
+def summarize(samples: dict, dt: float) -> dict:
+  """Metrics of one stretch of recorded physics steps (see module doc)."""
+  n = len(samples["power"])
+  if n == 0:
+    return {"duration_s": 0.0}
+  xy = np.asarray(samples["xy"])
+  dist = float(np.sum(np.linalg.norm(np.diff(xy, axis=0), axis=-1)))
+  energy = float(np.sum(samples["power"]) * dt)
+  acc = np.asarray(samples["acc_z"])
+  pitch = np.degrees(np.asarray(samples["seat_pitch"]))
+  groups = np.sum(np.asarray(samples["power_groups"]), axis=0) * dt
+  return {
+      "duration_s": n * dt,
+      "distance_m": dist,
+      "energy_J": energy,
+      "energy_positive_J": float(np.sum(samples["power_pos"]) * dt),
+      "energy_by_group_J": dict(zip(GROUPS, map(float, groups))),
+      "energy_per_m_J": energy / dist if dist > 0.05 else None,
+      "passenger_acc_z_rms": float(np.sqrt(np.mean(acc**2))),
+      "passenger_acc_z_freq_hz": dominant_frequency(acc, dt),
+      "seat_pitch_peak_deg": float(np.max(np.abs(pitch))),
+      "seat_pitch_rms_deg": float(np.sqrt(np.mean(pitch**2))),
+  }
+
+
+class Recorder:
+  """Steps the physics and records what the report needs, per phase."""
+
+  def __init__(self, model, data, ids, fps=0.0, width=480, height=360):
+    self.model, self.data, self.ids = model, data, ids
+    self.dt = model.opt.timestep
+    self._acc_adr = model.sensor_adr[model.sensor("passenger_acc").id]
+    self._acc_site = model.site(constants.PASSENGER_SITE).id
+    self._act_dof = model.jnt_dofadr[model.actuator_trnid[:, 0]]
+    self._groups = [actuator_groups(ids)[g] for g in GROUPS]
+    self.phase = None
+    self.samples = {}
+    self.frames = []
+    self.time = 0.0
+    self._fps = fps
+    self._renderer = None
+    if fps > 0:
+      from quadchair import render  # pylint: disable=import-outside-toplevel
+
+      self._renderer = render.Renderer(model, width, height)
+      self._next_frame = 0.0
+
+  def begin(self, phase: str):
+    self.phase = phase
+    self.samples[phase] = {k: [] for k in _SAMPLE_KEYS}
+
+  def step(self):
+    m, d = self.model, self.data
+    mujoco.mj_step(m, d)
+    self.time += self.dt
+    s = self.samples[self.phase]
+    tau = d.actuator_force + d.qfrc_damper[self._act_dof]
+    p = tau * d.qvel[self._act_dof]
+    s["power"].append(float(np.sum(np.abs(p))))
+    s["power_groups"].append([float(np.sum(np.abs(p[g])))
+                              for g in self._groups])
+    s["power_pos"].append(float(np.sum(np.maximum(p, 0.0))))
+    s["xy"].append(d.qpos[:2].copy())
+    rot = d.site_xmat[self._acc_site].reshape(3, 3)
+    acc = rot @ d.sensordata[self._acc_adr:self._acc_adr + 3]
+    s["acc_z"].append(acc[2] - G)  # the accelerometer reads a - g
+    s["seat_pitch"].append(wheeled.roll_pitch(d.xmat[self.ids.seat_body])[1])
+    if self._renderer is not None and self.time >= self._next_frame:
+      self.frames.append(self._renderer.frame(d))
+      self._next_frame += 1.0 / self._fps
+
+  def report(self) -> dict:
+    return {p: summarize(s, self.dt) for p, s in self.samples.items()}
+
+  def modes(self) -> dict:
+    """The phases' samples pooled by mode (MODES)."""
+    out = {}
+    for mode, phases in MODES.items():
+      runs = [self.samples[p] for p in phases if p in self.samples]
+      if not runs:
+        continue
+      pooled = {k: sum((r[k] for r in runs), []) for k in _SAMPLE_KEYS}
+      # Distances per run: no jump between the phases' end points.
+      summary = summarize(pooled, self.dt)
+      dist = sum(summarize(r, self.dt).get("distance_m", 0.0) for r in runs)
+      summary["distance_m"] = dist
+      summary["energy_per_m_J"] = (summary["energy_J"] / dist
+                                   if dist > 0.05 else None)
+      out[mode] = summary
+    return out
+
+  def close(self):
+    if self._renderer is not None:
+      self._renderer.close()
+      self._renderer = None
+
+
+# ---------------------------------------------------------------------------
+# The climb: the env's control loop from the robot's current state
+# ---------------------------------------------------------------------------
+
+
+class Climber:
+  """`cpu_sim.CpuSim.step`'s loop with every physics step recorded.
+
+  Calls the env's public functions exactly as CpuSim does (control ->
+  mj_step x n -> quick_fall per TG update; finish_step per decision), but
+  the episode begins from the current MjData (`begin`) instead of a reset.
+  """
+
+  def __init__(self, env: env_lib.StairEnv):
+    self.env = env
+    c = env.config
+    self._n_tg = int(round(c.ctrl_dt / c.tg_dt))
+    self._n_sub = int(round(c.tg_dt / c.sim_dt))
+    self._control = jax.jit(env.control)
+    self._quick_fall = jax.jit(env.quick_fall)
+    self._finish = jax.jit(env.finish_step)
+    self._initial = jax.jit(env.initial_info)
+    self._observe = jax.jit(env.observe)
+    self.info = None
+
+  def _readings(self, rec: Recorder):
+    r = sensors.from_mujoco(rec.model, rec.data, rec.ids,
+                            self.env.config.lidar)
+    return sensors.Readings(*[np.asarray(x, np.float32) for x in r])
+
+  def begin(self, rec: Recorder, rng, riser, goal_index, mass):
+    """Episode info from the robot's state; returns the first observation."""
+    cc = self.env.config.curriculum
+    level = curriculum.num_levels(cc) - 1
+    cur = curriculum.State(jp.int32(level), jp.int32(0), jp.int32(0))
+    distance = curriculum.goal_distances(cc)[goal_index]
+    readings = self._readings(rec)._replace(
+        toe_force=np.zeros((4, 3), np.float32))
+    self.info = self._initial(rng, cur, jp.float32(riser),
+                              jp.int32(goal_index), jp.float32(mass),
+                              jp.float32(distance), readings)
+    return self._observe(self.info, readings)
+
+  def step(self, rec: Recorder, action):
+    """One policy decision; returns (obs, outcome)."""
+    d, info = rec.data, self.info
+    fell = np.zeros((), bool)
+    action = jp.asarray(action, jp.float32)
+    trunk = rec.ids.trunk
+    for _ in range(self._n_tg):
+      ctrl, updates = self._control(
+          info, np.float32(d.xpos[trunk]),
+          np.float32(d.xmat[trunk]).reshape(3, 3), action)
+      d.ctrl[:] = np.asarray(ctrl)
+      for _ in range(self._n_sub):
+        rec.step()
+      info = {**info, **updates, "tg_step": info["tg_step"] + 1}
+      fell = fell | self._quick_fall(info, cpu_sim.view(d))
+    obs, out, info = self._finish(info, self._readings(rec), action,
+                                  cpu_sim.view(d), fell)
+    self.info = info
+    return obs, out
+
+
+# ---------------------------------------------------------------------------
+# The trip
+# ---------------------------------------------------------------------------
+
+
+def stance_feet(env_cfg) -> np.ndarray:
+  """(4, 3) the env's walking stance feet (trunk frame, m)."""
+  shift = float(env_cfg.get("stance_shift_x", 0.0))
+  return posture.NOMINAL_FEET + np.array([shift, 0.0, 0.0])
+
+
+class TripFailure(Exception):
+  """A phase that could not complete; the message says which and why."""
+
+
+class Trip:
+  """The state machine of one trip; `run()` returns the report dict.
+
+  The phases are public so that tests can run some of them: `reset()`
+  puts the robot on its wheels at the start; `place_walking(x)` stands it
+  in the walking stance at plan position x instead.
+  """
+
+  def __init__(self, cfg: TripConfig, policy: Policy | None = None,
+               env_cfg=None):
+    self.cfg = cfg
+    self.policy = policy
+    self.descent = cfg.task == "descent"
+    env_cfg = env_config(cfg.task, cfg.spec, env_cfg)
+    self.env = env_lib.StairEnv(env_cfg)
+    self.model = copy.deepcopy(self.env.mj_model)
+    self.data = mujoco.MjData(self.model)
+    self.ids = self.env.ids
+    self.built = self.env.built
+    self.geom = wheeled.WheelGeometry.from_model(self.model)
+    self.stance = stance_feet(env_cfg)
+    self.shift = wheeled.walk_shift(self.geom, self.stance)
+    self.contacts = wheeled.LegContacts(self.model)
+    self._scan_dirs = scan_directions()
+    self._wheel_q, self._wheel_v = wheeled.joint_addresses(
+        self.model, constants.WHEEL_JOINTS)
+    self.rec = Recorder(self.model, self.data, self.ids, cfg.fps, cfg.width,
+                        cfg.height)
+    self._climber = None
+    self._walk_feet = None  # toes (trunk frame) when the climb has settled
+    self.events = {}
+    self.transitions = {}
+    cc = env_cfg.curriculum
+    last = len(curriculum.goal_distances(cc)) - 1
+    self.goal_index = last if cfg.climb_goal_index is None else (
+        cfg.climb_goal_index)
+    if not 0 <= self.goal_index <= last:
+      raise ValueError(f"climb_goal_index must lie in [0, {last}]")
+    self.riser = cfg.spec.riser
+    # The travel direction along x, the stairs' start, the trip's ends.
+    self.travel = -1.0 if self.descent else 1.0
+    spec = cfg.spec
+    x_land = (spec.num_steps - 1) * spec.tread
+    lo, hi = -spec.floor_length + cfg.margin, x_land + (
+        spec.landing_length - cfg.margin)
+    self.start_x, self.goal_x = (hi, lo) if self.descent else (lo, hi)
+    self.stair_x = x_land if self.descent else 0.0
+    # The policy's start (the walking stance), and where the wheeled stop
+    # must be for the walking transition to end there.
+    self.walk_start_x = float(self.built.start(cfg.task).x)
+    self.walk_standoff = abs(self.walk_start_x - self.stair_x)
+    self.stop_standoff = self.walk_standoff + self.travel * self.shift
+    self.climb_goal_x = float(self.env.goal_center(self.goal_index)[0])
+
+  # -- helpers --------------------------------------------------------------
+
+  def floor_z(self, x: float) -> float:
+    return float(self.built.surface_height(x, 0.0, self.riser))
+
+  def _set_scene(self):
+    m, d = self.model, self.data
+    scene.set_passenger_mass(m, self.ids, self.cfg.mass)
+    d.mocap_pos[:] = np.asarray(self.env.mocap_pos(
+        jp.float32(self.riser), jp.int32(self.goal_index)))
+
+  def reset(self):
+    """On the wheels at the start, at rest (the settling is not recorded)."""
+    m, d = self.model, self.data
+    m.body_mass[:] = self.env.mj_model.body_mass
+    m.body_inertia[:] = self.env.mj_model.body_inertia
+    wheeled.place_on_wheels(m, d, self.ids, self.geom, (self.start_x, 0.0),
+                            0.0, self.floor_z(self.start_x), self.descent)
+    self._set_scene()
+    mujoco.mj_forward(m, d)
+    hold = d.qpos[self._wheel_q].copy()
+    for _ in range(int(round(START_SETTLE_S / self.rec.dt))):
+      wheeled.set_wheels(d, self.ids, wheeled.hold_speed(
+          d.qpos[self._wheel_q], hold))
+      mujoco.mj_step(m, d)
+    d.time = 0.0
+
+  def place_walking(self, x: float, settle_s: float = START_SETTLE_S):
+    """In the env's walking stance at plan position `x`, at rest."""
+    m, d = self.model, self.data
+    self._walk_feet = None
+    m.body_mass[:] = self.env.mj_model.body_mass
+    m.body_inertia[:] = self.env.mj_model.body_inertia
+    mujoco.mj_resetData(m, d)
+    q = np.asarray(self.env.start_qpos(jax.random.PRNGKey(0),
+                                       jp.float32(self.riser)))
+    d.qpos[:] = q
+    d.qpos[0], d.qpos[1] = x, 0.0
+    d.qpos[2] = self.floor_z(x) + stairs.STAND_HEIGHT
+    d.qpos[3:7] = (1.0, 0.0, 0.0, 0.0)
+    d.ctrl[:] = 0.0
+    wheeled.set_legs(d, self.ids, wheeled.walk_leg_angles(self.stance))
+    wheeled.set_chair(d, self.ids, self.chair())
+    self._set_scene()
+    mujoco.mj_forward(m, d)
+    for _ in range(int(round(settle_s / self.rec.dt))):
+      mujoco.mj_step(m, d)
+    d.time = 0.0
+
+  def chair(self):
+    return wheeled.chair_pose("ride", self.descent)
+
+  def com_x(self) -> float:
+    """The robot's centre of mass ahead of the trunk origin (m)."""
+    return wheeled.com_x(self.model, self.data, self.ids.trunk)
+
+  def _tilt(self) -> float:
+    rot = self.data.xmat[self.ids.trunk].reshape(3, 3)
+    return math.acos(max(-1.0, min(1.0, rot[2, 2])))
+
+  def _lane_command(self, speed: float) -> np.ndarray:
+    """Body twist: `speed` along +x (world) while holding y = 0, yaw = 0."""
+    d = self.data
+    rot = d.xmat[self.ids.trunk].reshape(3, 3)
+    yaw = math.atan2(rot[1, 0], rot[0, 0])
+    v_world = np.array([speed, -LANE_GAIN * d.qpos[1]])
+    c, s = math.cos(yaw), math.sin(yaw)
+    v_body = np.array([c * v_world[0] + s * v_world[1],
+                       -s * v_world[0] + c * v_world[1]])
+    return np.array([v_body[0], v_body[1], -HEADING_GAIN * yaw])
+
+  def trunk_x(self) -> float:
+    return float(self.data.xpos[self.ids.trunk][0])
+
+  def map_distance(self) -> float:
+    """Trunk to the stairs' start along the travel direction (m)."""
+    return self.travel * (self.stair_x - self.trunk_x())
+
+  def _goal_remaining(self):
+    return self.travel * (self.goal_x - self.trunk_x())
+
+  def _drive(self, target):
+    """Drives along x; stops where the remaining distance reaches 0.
+
+    `target()` is asked every SCAN_PERIOD: a float is a new estimate of the
+    distance to go (m, signed), None keeps the current one (integrated
+    with the trunk's speed), or cruising while there is none.
+    """
+    drive = wheeled.SwerveDrive(self.geom)
+    d, dt = self.data, self.rec.dt
+    next_scan, t, remaining = 0.0, 0.0, None
+    while True:
+      if t >= next_scan - 1e-9:
+        new = target()
+        remaining = remaining if new is None else new
+        next_scan += SCAN_PERIOD
+      if remaining is None:
+        speed = CRUISE
+      else:
+        speed = min(CRUISE, math.sqrt(2 * BRAKE * max(remaining, 0.0)))
+      # Braking from the actual speed at the drive's slew rate: start it
+      # where the stop lands on the target.
+      coast = (d.qvel[0]**2) / (2 * wheeled.MAX_ACCEL[0])
+      if remaining is not None and remaining <= max(STOP_TOL, coast):
+        steer, w, parked = drive.park(dt)
+      else:
+        steer, w = drive.step(self._lane_command(self.travel * speed), dt)
+        parked = False
+      wheeled.drive_targets(d, self.ids, self.geom, steer, w)
+      self.rec.step()
+      if remaining is not None:
+        remaining -= self.travel * d.qvel[0] * dt
+      t += dt
+      if self._tilt() > MAX_TILT:
+        self._fail(f"tipped over on wheels in {self.rec.phase}")
+      if parked and np.linalg.norm(d.qvel[:2]) < 0.02:
+        break
+      if t > DRIVE_MAX_S:
+        self._fail(f"{self.rec.phase} did not stop within {DRIVE_MAX_S} s")
+    self._hold(REST_S)
+
+  def _fail(self, reason: str):
+    raise TripFailure(reason)
+
+  def _stairs_remaining(self):
+    """Metres to drive before the stop (None: no new estimate)."""
+    d = self.data
+    pos = d.xpos[self.ids.trunk].copy()
+    seen = detect_stairs(
+        lidar_scan(self.model, d, self.ids, self._scan_dirs), pos,
+        np.array([self.travel, 0.0]), up=not self.descent)
+    true = self.map_distance()
+    ev = self.events
+    if seen is not None:
+      if "lidar_first_seen_m" not in ev:
+        ev["lidar_first_seen_m"] = seen
+        ev["lidar_first_seen_true_m"] = true
+      ev["lidar_last_m"], ev["lidar_last_true_m"] = seen, true
+      ev["stop_source"] = "lidar"
+      return seen - self.stop_standoff
+    if ev.get("stop_source") == "lidar":
+      return None
+    braking = self.stop_standoff + CRUISE**2 / (2 * BRAKE) + MAP_MARGIN
+    if true > braking:
+      return None
+    ev["stop_source"] = "map"
+    return true - self.stop_standoff
+
+  def _hold(self, seconds: float, legs=None):
+    """Holds the current leg targets and the wheels' angles."""
+    d = self.data
+    hold = d.qpos[self._wheel_q].copy()
+    for _ in range(int(round(seconds / self.rec.dt))):
+      if legs is not None:
+        wheeled.set_legs(d, self.ids, legs)
+      wheeled.set_wheels(d, self.ids, wheeled.hold_speed(
+          d.qpos[self._wheel_q], hold))
+      self.rec.step()
+
+  def _transition(self, tr: wheeled.Transition, chair_from=None):
+    """Plays a walk <-> wheel transition (and moves the chair to ride)."""
+    d = self.data
+    chair_ramp = wheeled.chair_transition(
+        self.chair() if chair_from is None else chair_from, self.chair(),
+        self.descent)
+    player = wheeled.TransitionPlayer(self.model, d, self.ids, tr,
+                                      chair_ramp)
+    peak = np.zeros(3)
+    min_legs = 4
+    n = int(round(player.duration / self.rec.dt)) + 1
+    for k in range(n + int(round(REST_S / self.rec.dt))):
+      player.apply(min(k, n) * self.rec.dt)
+      self.rec.step()
+      roll, pitch = wheeled.roll_pitch(d.xmat[self.ids.trunk])
+      seat = wheeled.roll_pitch(d.xmat[self.ids.seat_body])[1]
+      peak = np.maximum(peak, np.abs([roll, pitch, seat]))
+      min_legs = min(min_legs, int(np.sum(self.contacts.legs(d))))
+      if self._tilt() > MAX_TILT:
+        self._fail(f"tipped over in {self.rec.phase}")
+    self.transitions[self.rec.phase] = {
+        "duration_s": n * self.rec.dt,
+        "trunk_roll_peak_deg": math.degrees(peak[0]),
+        "trunk_pitch_peak_deg": math.degrees(peak[1]),
+        "seat_pitch_peak_deg": math.degrees(peak[2]),
+        "min_legs_in_contact": min_legs,
+        "within_bounds": bool(
+            max(peak[0], peak[1]) <= wheeled.TRANSITION_MAX_TILT
+            and peak[2] <= wheeled.TRANSITION_MAX_SEAT_PITCH
+            and min_legs == 4),
+    }
+
+  # -- phases ---------------------------------------------------------------
+
+  def drive_to_stairs(self):
+    """drive: cruise, find the stairs, stop short of them."""
+    self.rec.begin("drive")
+    self._drive(self._stairs_remaining)
+    self.events["stop_x"] = self.trunk_x()
+    self.events["stop_target_x"] = (self.stair_x
+                                    - self.travel * self.stop_standoff)
+
+  def to_walk(self):
+    """to_walk: wheeled posture -> the env's walking stance."""
+    self.rec.begin("to_walk")
+    com = self.com_x()
+    self.events["com_x_wheels_m"] = com
+    self._transition(wheeled.wheel_to_walk(self.geom, self.stance, com))
+    self.events["walk_start_x"] = self.trunk_x()
+    self.events["walk_start_target_x"] = self.walk_start_x
+
+  def climb(self):
+    """climb: the stair policy until the env's goal, a fall or time-out."""
+    if self.policy is None:
+      raise ValueError("the climb needs a stair policy")
+    if self._climber is None:
+      self._climber = Climber(self.env)
+    self.rec.begin("climb")
+    climber = self._climber
+    rng = jax.random.PRNGKey(self.cfg.seed)
+    obs = climber.begin(self.rec, rng, self.riser, self.goal_index,
+                        self.cfg.mass)
+    while True:
+      obs, out = climber.step(self.rec, self.policy(obs))
+      if bool(out["done"]):
+        break
+    self.events["climb_steps"] = int(climber.info["step"])
+    self.events["climb_end_x"] = self.trunk_x()
+    if not bool(out["success"]):
+      why = "fell" if bool(out["fell"]) else "timed out"
+      self._fail(f"the climb {why}")
+
+  def settle(self):
+    """settle: the TG amplitude ramps to zero; waits for rest."""
+    self.rec.begin("settle")
+    env, info, d = self.env, self._climber.info, self.data
+    c = env.config
+    gp = gait.GaitParams.from_config(c.gait)
+    phase = np.asarray(info["phase"])
+    freq = np.asarray(info["frequency"])
+    residuals = np.asarray(info["residuals"])
+    twist = np.asarray(info["twist"])
+    chair_now = d.ctrl[self.ids.chair_act].copy()
+    n_sub = int(round(c.tg_dt / c.sim_dt))
+    fade = wheeled.Ramp(np.ones(1), np.zeros(1), SETTLE_S)
+    legs = None
+    for k in range(int(round(SETTLE_S / c.tg_dt))):
+      phase = np.asarray(gait.advance_phase(phase, freq, c.tg_dt))
+      tg = np.asarray(gait.blend(phase, twist, self.travel, gp))
+      feet = self.stance + fade((k + 1) * c.tg_dt)[0] * (tg + residuals)
+      q = np.asarray(kinematics.inverse(feet, env.geometry)[0])
+      legs = np.stack([q[:, 0], q[:, 1], np.zeros(4), q[:, 2]], axis=-1)
+      wheeled.set_legs(d, self.ids, legs)
+      wheeled.set_wheels(d, self.ids, np.zeros(4))
+      wheeled.set_chair(d, self.ids, chair_now)
+      for _ in range(n_sub):
+        self.rec.step()
+    # Wait (feet planted) until the trunk has been at rest for STILL_S.
+    still, need = 0, int(round(STILL_S / self.rec.dt))
+    for _ in range(int(round(STILL_MAX_S / self.rec.dt))):
+      at_rest = (np.linalg.norm(d.qvel[:3]) < STILL_SPEED
+                 and np.linalg.norm(d.qvel[3:6]) < STILL_SPEED)
+      still = still + 1 if at_rest else 0
+      if still >= need:
+        break
+      self.rec.step()
+    else:
+      self._fail("the robot did not come to rest after the climb")
+    # Plant: a toe left unloaded (four legs on a stiff trunk need not all
+    # carry) is lowered until it carries PLANT_LOAD, so the walk-to-wheel
+    # transition starts on four planted toes.
+    feet = self.stance.copy()
+    for _ in range(int(round(PLANT_MAX_S / c.tg_dt))):
+      loose = self.contacts.toe_load(self.model, d) < PLANT_LOAD
+      if not np.any(loose):
+        break
+      feet[loose, 2] -= PLANT_SPEED * c.tg_dt
+      legs = wheeled.walk_leg_angles(feet)
+      wheeled.set_legs(d, self.ids, legs)
+      for _ in range(n_sub):
+        self.rec.step()
+    self.events["plant_m"] = (self.stance[:, 2] - feet[:, 2]).tolist()
+    self._walk_feet = feet
+    self._hold(REST_S, legs)
+
+  def to_wheel(self):
+    """to_wheel: walking stance -> wheeled posture, chair back to ride."""
+    self.rec.begin("to_wheel")
+    com = self.com_x()
+    self.events["com_x_walking_m"] = com
+    chair_now = self.data.ctrl[self.ids.chair_act].copy()
+    feet = self.stance if self._walk_feet is None else self._walk_feet
+    self._transition(wheeled.walk_to_wheel(self.geom, feet, com), chair_now)
+
+  def drive_to_goal(self):
+    """drive_goal: on wheels to the trip goal."""
+    self.rec.begin("drive_goal")
+    self._drive(self._goal_remaining)
+
+  def goal_offset(self) -> np.ndarray:
+    """(2,) |trunk - trip goal| in the plane (m)."""
+    pos = self.data.xpos[self.ids.trunk]
+    return np.abs(pos[:2] - np.array([self.goal_x, 0.0]))
+
+  def run(self) -> dict:
+    """All phases from the start; returns the report."""
+    self.reset()
+    reason = None
+    try:
+      for phase in (self.drive_to_stairs, self.to_walk, self.climb,
+                    self.settle, self.to_wheel, self.drive_to_goal):
+        phase()
+    except TripFailure as e:
+      reason = str(e)
+    return self.report(reason)
+
+  def report(self, reason=None) -> dict:
+    off = self.goal_offset()
+    reached = reason is None and bool(np.all(off <= GOAL_HALF))
+    if reason is None and not reached:
+      reason = f"stopped {off[0]:.2f} m, {off[1]:.2f} m off the goal"
+    return {
+        "task": self.cfg.task,
+        "success": reached,
+        "failure": reason,
+        "time_s": self.rec.time,
+        "goal_xy": [self.goal_x, 0.0],
+        "final_xy": self.data.xpos[self.ids.trunk][:2].tolist(),
+        "phases_run": list(self.rec.samples),
+        "phases": self.rec.report(),
+        "modes": self.rec.modes(),
+        "transitions": self.transitions,
+        "transition_bounds_deg": {
+            "trunk_roll_pitch": math.degrees(wheeled.TRANSITION_MAX_TILT),
+            "seat_pitch": math.degrees(wheeled.TRANSITION_MAX_SEAT_PITCH),
+        },
+        "events": self.events,
+        "passenger_kg": self.cfg.mass,
+        "riser_m": self.riser,
+        "seed": self.cfg.seed,
+        "energy_definition": (
+            "integral of sum |tau qdot| over the 28 actuated joints (legs,"
+            " steering, wheels, chair); tau = actuator force + servo damping"
+            " (joint damping in the MJCF)"),
+    }
+
+  def close(self):
+    self.rec.close()
+
+
+def run(cfg: TripConfig, policy: Policy, env_cfg=None, out_dir=None,
+        policy_name: str = "") -> dict:
+  """Runs a trip; with `out_dir`, writes report.json (and trip.mp4)."""
+  trip = Trip(cfg, policy, env_cfg)
+  try:
+    report = trip.run()
+  finally:
+    trip.close()
+  report["policy"] = policy_name
+  if out_dir is not None:
+    out = pathlib.Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    if trip.rec.frames:
+      import mediapy  # pylint: disable=import-outside-toplevel
+
+      from quadchair import render  # pylint: disable=import-outside-toplevel
+
+      render.use_bundled_ffmpeg()
+      mediapy.write_video(out / "trip.mp4", trip.rec.frames, fps=cfg.fps)
+      report["video"] = str(out / "trip.mp4")
+    (out / "report.json").write_text(json.dumps(report, indent=1))
+  return report
+
+
+def load_policy(path, task: str | None = None):
+  """(policy obs -> action, the trained env config) from a checkpoint.
+
+  Raises ValueError (checkpoint.CheckpointError) with a one-line reason.
+  """
+  from quadchair import checkpoint  # pylint: disable=import-outside-toplevel
+  from quadchair import ppo  # pylint: disable=import-outside-toplevel
+
+  networks, params, meta = checkpoint.load_policy(path)
+  env_cfg = ml_collections.ConfigDict(meta["config"]).env
+  if task is not None and env_cfg.task != task:
+    raise ValueError(
+        f"{path} was trained for {env_cfg.task!r}, not {task!r}: run the"
+        f" trip with --task {env_cfg.task}"
+    )
+  infer = ppo.make_inference_fn(networks)(params, deterministic=True)
+  key = jax.random.PRNGKey(0)
+  act = jax.jit(lambda obs: infer(obs, key)[0])
+  return (lambda obs: np.asarray(act(obs))), env_cfg
+
+
+def main(argv=None):
+  p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+  p.add_argument("--task", required=True, choices=("ascent", "descent"))
+  p.add_argument("--policy", required=True,
+                 help="trained policy: workdir, checkpoint or export")
+  p.add_argument("--out", required=True, type=pathlib.Path)
+  p.add_argument("--seed", type=int, default=0)
+  p.add_argument("--mass", type=float, default=57.0, help="passenger (kg)")
+  p.add_argument("--riser", type=float, default=0.12, help="riser (m)")
+  p.add_argument("--climb-goal-index", type=int, default=None,
+                 help="the env's goal distance index for the climb"
+                 " (default: the last, 7 m)")
+  p.add_argument("--fps", type=float, default=10.0,
+                 help="video frames per simulated second")
+  p.add_argument("--no-video", action="store_true")
+  args = p.parse_args(argv)
+  try:
+    policy, env_cfg = load_policy(args.policy, args.task)
+    cfg = TripConfig(task=args.task, spec=trip_spec(riser=args.riser),
+                     mass=args.mass, seed=args.seed,
+                     climb_goal_index=args.climb_goal_index,
+                     fps=0.0 if args.no_video else args.fps)
+    report = run(cfg, policy, env_cfg, args.out, str(args.policy))
+  except ValueError as e:
+    p.exit(2, f"error: {e}\n")
+  print(json.dumps({k: report[k] for k in ("task", "success", "failure",
+                                            "time_s")}))
+  print(f"wrote {args.out / 'report.json'}")
+  return 0 if report["success"] else 1
+
+
+if __name__ == "__main__":
+  raise SystemExit(main())

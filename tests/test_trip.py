@@ -1,0 +1,223 @@
+"""The whole trip in C MuJoCo (issue 8): drive, find the stairs, transform,
+climb, transform back, drive to the goal.
+
+The phases that need no stair policy run for real on the trip scene with a
+57 kg passenger. The climb itself is tested twice: with the open-loop TG
+(an exported zero policy) on a staircase of riser 0 and a 1.1 m climb goal,
+through the command line, so every phase and the report run end to end. The
+trip on the real staircase needs a trained stair policy (`python -m
+quadchair.trip --policy models/policies/ascent ...`); none climbs yet.
+"""
+
+import json
+import math
+
+from brax.training.acme import running_statistics
+import jax
+import jax.numpy as jp
+import numpy as np
+import pytest
+
+from quadchair import checkpoint
+from quadchair import config as config_lib
+from quadchair import env as env_lib
+from quadchair import ppo
+from quadchair import trip
+from quadchair import wheeled
+
+TASKS = ("ascent", "descent")
+STOP_TOL = 0.03  # m, wheeled stop vs its target
+WALK_START_TOL = 0.03  # m, walking stance vs the policy's start (its
+# training start noise is +-0.15 m)
+LIDAR_TOL = 0.03  # m, stair distance from the LiDAR at the stop vs truth
+GOAL_TOL = 0.05  # m, final stop vs the trip goal
+
+
+def _phases(task, riser):
+  """drive + to_walk, then (stood at the climb's goal) to_wheel + drive."""
+  cfg = trip.TripConfig(task=task, spec=trip.trip_spec(riser=riser), fps=0)
+  t = trip.Trip(cfg)
+  t.reset()
+  t.drive_to_stairs()
+  t.to_walk()
+  before = dict(t.events)
+  t.place_walking(t.climb_goal_x)
+  t.to_wheel()
+  t.drive_to_goal()
+  report = t.report()
+  t.close()
+  return t, before, report
+
+
+@pytest.fixture(scope="module", params=TASKS)
+def stairs_run(request):
+  return _phases(request.param, 0.12)
+
+
+@pytest.fixture(scope="module")
+def flat_run():
+  return _phases("ascent", 0.0)
+
+
+def test_lidar_finds_the_stairs(stairs_run):
+  t, ev, _ = stairs_run
+  assert ev["stop_source"] == "lidar"
+  # Seen while still cruising: at least the braking distance ahead.
+  brake = trip.CRUISE**2 / (2 * trip.BRAKE)
+  assert ev["lidar_first_seen_true_m"] > t.stop_standoff + brake
+  # The first riser's face (ascent) is exact; the top edge (descent) is
+  # estimated on the safe side, short by the rays' footprint spacing.
+  first = ev["lidar_first_seen_m"] - ev["lidar_first_seen_true_m"]
+  assert -0.15 <= first <= 0.005
+  last = ev["lidar_last_m"] - ev["lidar_last_true_m"]
+  assert -LIDAR_TOL <= last <= 0.005
+
+
+def test_drive_stops_where_the_policy_starts(stairs_run):
+  _, ev, _ = stairs_run
+  assert abs(ev["stop_x"] - ev["stop_target_x"]) <= STOP_TOL
+  assert abs(ev["walk_start_x"] - ev["walk_start_target_x"]) <= WALK_START_TOL
+
+
+def test_transitions_keep_the_bounds(stairs_run):
+  _, _, report = stairs_run
+  for name in ("to_walk", "to_wheel"):
+    tr = report["transitions"][name]
+    assert tr["within_bounds"], (name, tr)
+    assert tr["min_legs_in_contact"] == 4
+    assert tr["trunk_pitch_peak_deg"] <= math.degrees(
+        wheeled.TRANSITION_MAX_TILT)
+    assert tr["seat_pitch_peak_deg"] <= math.degrees(
+        wheeled.TRANSITION_MAX_SEAT_PITCH)
+
+
+def test_drive_to_goal_stops_in_the_goal(stairs_run):
+  t, _, report = stairs_run
+  assert np.all(t.goal_offset() <= GOAL_TOL)
+  assert report["success"], report["failure"]
+
+
+def test_report_has_energy_and_comfort_per_phase(stairs_run):
+  _, _, report = stairs_run
+  for name in ("drive", "to_walk", "to_wheel", "drive_goal"):
+    p = report["phases"][name]
+    assert p["duration_s"] > 0 and p["energy_J"] > 0
+    assert p["energy_positive_J"] <= p["energy_J"]
+    assert math.isfinite(p["passenger_acc_z_rms"])
+  wheels = report["modes"]["wheels"]
+  assert wheels["distance_m"] > 8.0
+  # On wheels at 1 m/s: a few tens of J/m at most (the servos hold still).
+  assert 0 < wheels["energy_per_m_J"] < 100.0
+  assert wheels["passenger_acc_z_rms"] < 0.2
+
+
+def test_riser_zero_stops_by_the_map(flat_run):
+  t, ev, report = flat_run
+  assert ev["stop_source"] == "map"
+  assert "lidar_first_seen_m" not in ev
+  assert abs(ev["walk_start_x"] - ev["walk_start_target_x"]) <= WALK_START_TOL
+  assert report["transitions"]["to_walk"]["within_bounds"]
+  assert np.all(t.goal_offset() <= GOAL_TOL)
+
+
+def test_detect_stairs_on_a_synthetic_scan():
+  # One scanner 0.5 m above a floor that ends 1.2 m ahead (a drop of 0.3 m)
+  # and, for the ascent case, a wall-like riser face at 1.5 m.
+  dirs = trip.scan_directions(0.5)
+  origin = np.array([0.0, 0.0, 0.5])
+  down = dirs[:, 2] < 0
+  t_floor = np.where(down, 0.5 / np.maximum(-dirs[:, 2], 1e-9), np.inf)
+  x_floor = dirs[:, 0] * t_floor
+  # Descent: beyond x = 1.2 the rays fall to z = -0.3.
+  t_low = np.where(down, 0.8 / np.maximum(-dirs[:, 2], 1e-9), np.inf)
+  dist = np.where(x_floor <= 1.2, t_floor, t_low)
+  dist = np.where(dist <= 3.5, dist, np.inf)
+  scan = trip.Scan(origin[None], dirs[None], dist[None], 3.5)
+  got = trip.detect_stairs(scan, origin, (1.0, 0.0), up=False)
+  assert got is not None and 1.15 <= got <= 1.2
+  assert trip.detect_stairs(scan, origin, (1.0, 0.0), up=True) is None
+  # Ascent: a riser face at x = 1.5 (rays ahead of it hit the face).
+  fwd = dirs[:, 0] > 0
+  t_face = np.where(fwd, 1.5 / np.maximum(dirs[:, 0], 1e-9), np.inf)
+  dist = np.where(down & (x_floor < 1.5), t_floor, t_face)
+  dist = np.where(dist <= 3.5, dist, np.inf)
+  scan = trip.Scan(origin[None], dirs[None], dist[None], 3.5)
+  got = trip.detect_stairs(scan, origin, (1.0, 0.0), up=True)
+  assert got == pytest.approx(1.5, abs=1e-6)
+  # Flat floor everywhere: nothing either way.
+  dist = np.where(t_floor <= 3.5, t_floor, np.inf)
+  scan = trip.Scan(origin[None], dirs[None], dist[None], 3.5)
+  assert trip.detect_stairs(scan, origin, (1.0, 0.0), up=True) is None
+  assert trip.detect_stairs(scan, origin, (1.0, 0.0), up=False) is None
+
+
+# ---------------------------------------------------------------------------
+# End to end through the command line, open-loop TG (a zero policy)
+# ---------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def zero_policy(tmp_path_factory):
+  """An exported ascent policy whose deterministic action is exactly 0."""
+  cfg = config_lib.base_config("ascent")
+  cfg.ppo.policy_hidden_layer_sizes = (8,)
+  cfg.ppo.value_hidden_layer_sizes = (8,)
+  env = env_lib.StairEnv(cfg.env)
+  sizes = env.observation_size
+  nets = ppo.make_networks(cfg.ppo, sizes, env.action_size)
+  spec = {k: jax.ShapeDtypeStruct(v[-1:], jp.float32) for k, v in sizes.items()}
+  policy = jax.tree_util.tree_map(
+      jp.zeros_like, nets.policy_network.init(jax.random.PRNGKey(0)))
+  params = (running_statistics.init_state(spec), policy,
+            nets.value_network.init(jax.random.PRNGKey(1)))
+  meta = {"config": cfg.to_dict(), "task": "ascent",
+          "observation_size": {k: list(v) for k, v in sizes.items()},
+          "action_size": env.action_size, "device_count": 1, "env_steps": 0}
+  out = tmp_path_factory.mktemp("zero") / "policy"
+  checkpoint.export_policy(out, params, meta)
+  return out
+
+
+@pytest.fixture(scope="module")
+def cli_trip(zero_policy, tmp_path_factory):
+  out = tmp_path_factory.mktemp("trip")
+  code = trip.main(["--task", "ascent", "--policy", str(zero_policy),
+                    "--out", str(out), "--riser", "0",
+                    "--climb-goal-index", "1", "--fps", "2"])
+  return code, out, json.loads((out / "report.json").read_text())
+
+
+def test_cli_runs_every_phase_and_writes_report_and_video(cli_trip):
+  code, out, report = cli_trip
+  assert report["success"], report["failure"]
+  assert code == 0
+  assert report["phases_run"] == list(trip.PHASES)
+  assert (out / "trip.mp4").stat().st_size > 10_000
+  assert report["time_s"] == pytest.approx(
+      sum(p["duration_s"] for p in report["phases"].values()), abs=0.01)
+  for name in trip.PHASES:
+    p = report["phases"][name]
+    assert p["duration_s"] > 0
+    for key in ("energy_J", "energy_per_m_J", "passenger_acc_z_rms",
+                "passenger_acc_z_freq_hz", "seat_pitch_peak_deg"):
+      assert key in p
+  assert set(report["modes"]) == {"wheels", "walking", "transitions"}
+  # Walking (the open-loop TG) costs far more per metre than rolling.
+  modes = report["modes"]
+  assert modes["walking"]["energy_per_m_J"] > 10 * modes["wheels"][
+      "energy_per_m_J"]
+  assert report["transitions"]["to_wheel"]["within_bounds"]
+
+
+def test_cli_rejects_a_missing_policy_or_the_wrong_task(zero_policy,
+                                                         tmp_path, capsys):
+  with pytest.raises(SystemExit) as e:
+    trip.main(["--task", "ascent", "--policy", str(tmp_path / "nothing"),
+               "--out", str(tmp_path)])
+  assert e.value.code == 2
+  assert "does not exist" in capsys.readouterr().err
+  with pytest.raises(SystemExit) as e:
+    trip.main(["--task", "descent", "--policy", str(zero_policy),
+               "--out", str(tmp_path)])
+  assert e.value.code == 2
+  assert "trained for 'ascent'" in capsys.readouterr().err
