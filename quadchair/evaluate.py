@@ -266,6 +266,20 @@ def wilson(successes: int, n: int, z: float = 1.96):
   return (max(0.0, centre - half), min(1.0, centre + half))
 
 
+def _throughput(rows, meta: dict) -> dict:
+  """Per-core speed from the episodes' own wall times (one core each)."""
+  busy = sum(r["wall_s"] for r in rows)  # s of one worker process
+  sim = sum(r["time_s"] for r in rows)  # simulated s
+  ctrl_dt = meta["config"]["env"]["ctrl_dt"]
+  if busy <= 0:
+    return {}
+  return {
+      "episodes_per_min_per_core": 60.0 * len(rows) / busy,
+      "decisions_per_s_per_core": sim / ctrl_dt / busy,
+      "sim_s_per_wall_s_per_core": sim / busy,
+  }
+
+
 def summarize(rows, scenario: Scenario, meta: dict) -> dict:
   n = len(rows)
   s = sum(r["success"] for r in rows)
@@ -298,6 +312,7 @@ def summarize(rows, scenario: Scenario, meta: dict) -> dict:
       "passenger_acc_z_hz": stat("passenger_acc_z_hz"),
       "energy_j": stat("energy_j"),
       "foot_slips": stat("foot_slips"),
+      "throughput": _throughput(rows, meta),
       "seeds": [r["seed"] for r in rows],
   }
 
@@ -323,6 +338,12 @@ def table(report: dict) -> str:
       f"passenger acc z rms {m('passenger_acc_z_rms')} m/s^2 at"
       f" {m('passenger_acc_z_hz', '{:.1f}')} Hz",
   ]
+  speed = report.get("throughput")
+  if speed:
+    lines.append(
+        f"throughput          {speed['episodes_per_min_per_core']:.1f}"
+        f" episodes/min/core ({speed['decisions_per_s_per_core']:.0f}"
+        " decisions/s/core)")
   return "\n".join(lines)
 
 
