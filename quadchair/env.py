@@ -59,7 +59,10 @@ def default_config(task: str = "ascent") -> ml_collections.ConfigDict:
       dict(vars(stairs.scene_spec("stairs")))
   )
   c.ctrl_dt = 0.02  # s, policy decision period (the action is held)
-  c.tg_dt = 0.02  # s, TG + IK + PD target update period (50 Hz)
+  # s, TG + IK + PD target update period: every physics step (200 Hz). At
+  # 50 Hz the PD targets jump every 20 ms and the open-loop trot falls 2.5x
+  # sooner (experiments/gait_stability.md).
+  c.tg_dt = 0.005
   c.sim_dt = 0.005  # s, physics step
   c.episode_length_s = 40.0  # s, the paper's time limit
   # The TG's amplitude ramps from 0 to full over this time after a reset, so
@@ -71,6 +74,11 @@ def default_config(task: str = "ascent") -> ml_collections.ConfigDict:
   # the passenger sits ahead of the trunk centre (COM +0.05 m with 10 kg,
   # +0.12 m with 57 kg aboard).
   c.stance_shift_x = 0.0
+  # First-order low-pass time constant (s) of the foot residuals between
+  # TG updates; 0 applies each decision's residuals at once (a step).
+  # 0.05 s lets exploration noise (std 0.25) survive 4x longer than steps
+  # do (experiments/gait_stability.md) and still settles in 0.15 s.
+  c.residual_filter_s = 0.05
   c.impl = "jax"  # MJX backend: "jax" or "warp" (needs warp-lang)
   c.gait = gait.default_config()
   c.lidar = sensors.lidar_config()
@@ -103,6 +111,8 @@ def check_config(c) -> None:
       raise ValueError(
           f"{coarse}={c[coarse]} must be a multiple of {fine}={c[fine]}"
       )
+  if not c.residual_filter_s >= 0:
+    raise ValueError("residual_filter_s must be >= 0 (s; 0 = no filter)")
   if c.episode_length_s < c.ctrl_dt:
     raise ValueError("episode_length_s shorter than one control step")
   sensors.check_lidar(c.lidar)
@@ -342,8 +352,12 @@ class StairEnv:
                    self._gait, c.tg_dt)
     ramp = jp.clip((info["tg_step"] + 1) * c.tg_dt / max(c.gait_ramp_s, 1e-6),
                    0.0, 1.0)
+    residuals = gs.residuals
+    if c.residual_filter_s > 0:
+      alpha = 1.0 - math.exp(-c.tg_dt / c.residual_filter_s)
+      residuals = info["residuals"] + alpha * (residuals - info["residuals"])
     targets = jp.asarray(self._stance, jp.float32) + ramp * gs.tg_offset + (
-        gs.residuals
+        residuals
     )
     q, _ = kinematics.inverse(targets, self.geometry)
     pitch, _ = sensors.pitch_roll(rot)
@@ -361,7 +375,7 @@ class StairEnv:
     )
     updates = {
         "phase": gs.new_phase,
-        "residuals": gs.residuals,
+        "residuals": residuals,
         "targets": targets,
         "frequency": gs.frequency,
         "twist": twist,

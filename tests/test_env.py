@@ -286,3 +286,26 @@ def test_bad_config_fails_at_construction(field, value, message):
   node[leaf] = value
   with pytest.raises(ValueError, match=message):
     env_lib.StairEnv(c)
+
+
+def test_foot_residuals_are_low_passed(env, fns):
+  """Each TG update moves the applied residuals 1 - exp(-tg_dt / tau) of the
+  way to the action's; tau = 0 applies them at once."""
+  state = fns["reset"](jax.random.split(jax.random.PRNGKey(3), B))
+  info = jax.tree_util.tree_map(lambda x: x[0], state.info)
+  action = jp.zeros(env.action_size).at[:12].set(1.0)
+  control = jax.jit(env.control)
+  c = env.config
+  alpha = 1.0 - math.exp(-c.tg_dt / c.residual_filter_s)
+  full = c.gait.residual_scale
+  for k in range(1, 4):
+    _, updates = control(info, jp.zeros(3), jp.eye(3), action)
+    info = {**info, **updates, "tg_step": info["tg_step"] + 1}
+    np.testing.assert_allclose(np.asarray(info["residuals"]),
+                               full * (1.0 - (1.0 - alpha) ** k), rtol=1e-5)
+  c0 = small_config()
+  c0.residual_filter_s = 0.0
+  unfiltered = env_lib.StairEnv(c0)
+  _, updates = jax.jit(unfiltered.control)(
+      {**info, "residuals": jp.zeros((4, 3))}, jp.zeros(3), jp.eye(3), action)
+  np.testing.assert_allclose(np.asarray(updates["residuals"]), full)
