@@ -83,9 +83,11 @@ def test_numbers_come_from_rollouts(reports):
   # The same open-loop gait with a 10 kg and a 57 kg passenger: only the
   # rollouts, not constants, can make the two reports differ.
   assert [r["mass_kg"] for r in heavy] == [57.0] * 4
-  light = [r["distance_made_good_m"] for r in flat]
-  loaded = [r["distance_made_good_m"] for r in heavy]
-  assert light != loaded
+  # (Distance made good is not enough: both may reach the goal, where it
+  # only depends on the seeded start.)
+  light = [(r["time_s"], r["energy_j"]) for r in flat]
+  loaded = [(r["time_s"], r["energy_j"]) for r in heavy]
+  assert all(a != b for a, b in zip(light, loaded))
   assert len(set(light)) > 1  # seeds differ: start noise reaches physics
   near, _ = reports["near"]
   stairs, _ = reports["stairs"]
