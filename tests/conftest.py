@@ -57,3 +57,33 @@ def straight(cache_env, tmp_path_factory):
   train_tiny(cache_env, work, f"--config.ppo.num_timesteps={4 * PER_ITER}",
              f"--config.train.checkpoint_every_steps={2 * PER_ITER}")
   return work
+
+
+def export_zero_policy(cfg, out):
+  """Exports a policy for `cfg` whose deterministic action is exactly 0.
+
+  The open-loop TG as a policy: what the evaluator and the trip score is
+  then the physics and the control code, nothing learnt.
+  """
+  # pylint: disable=import-outside-toplevel
+  from brax.training.acme import running_statistics
+  import jax
+  import jax.numpy as jp
+
+  from quadchair import checkpoint
+  from quadchair import env as env_lib
+  from quadchair import ppo
+
+  env = env_lib.StairEnv(cfg.env)
+  sizes = env.observation_size
+  nets = ppo.make_networks(cfg.ppo, sizes, env.action_size)
+  spec = {k: jax.ShapeDtypeStruct(v[-1:], jp.float32) for k, v in sizes.items()}
+  policy = jax.tree_util.tree_map(
+      jp.zeros_like, nets.policy_network.init(jax.random.PRNGKey(0)))
+  params = (running_statistics.init_state(spec), policy,
+            nets.value_network.init(jax.random.PRNGKey(1)))
+  meta = {"config": cfg.to_dict(), "task": cfg.env.task,
+          "observation_size": {k: list(v) for k, v in sizes.items()},
+          "action_size": env.action_size, "device_count": 1, "env_steps": 0}
+  checkpoint.export_policy(out, params, meta)
+  return out

@@ -8,13 +8,12 @@ import jax.numpy as jp
 import numpy as np
 import pytest
 
-from quadchair import checkpoint
+from conftest import export_zero_policy
 from quadchair import config as config_lib
 from quadchair import cpu_sim
 from quadchair import curriculum
 from quadchair import env as env_lib
 from quadchair import evaluate
-from quadchair import ppo
 
 
 def _tiny_config():
@@ -30,24 +29,8 @@ def _tiny_config():
 @pytest.fixture(scope="module")
 def zero_policy(tmp_path_factory):
   """An exported policy whose deterministic action is exactly zero."""
-  cfg = _tiny_config()
-  env = env_lib.StairEnv(cfg.env)
-  sizes = env.observation_size
-  nets = ppo.make_networks(cfg.ppo, sizes, env.action_size)
-  from brax.training.acme import running_statistics  # pylint: disable=import-outside-toplevel
-
-  spec = {k: jax.ShapeDtypeStruct(v[-1:], jp.float32) for k, v in sizes.items()}
-  policy = jax.tree_util.tree_map(
-      jp.zeros_like, nets.policy_network.init(jax.random.PRNGKey(0))
-  )
-  params = (running_statistics.init_state(spec), policy,
-            nets.value_network.init(jax.random.PRNGKey(1)))
-  meta = {"config": cfg.to_dict(), "task": "ascent",
-          "observation_size": {k: list(v) for k, v in sizes.items()},
-          "action_size": env.action_size, "device_count": 1, "env_steps": 0}
-  out = tmp_path_factory.mktemp("zero") / "policy"
-  checkpoint.export_policy(out, params, meta)
-  return out
+  return export_zero_policy(_tiny_config(),
+                            tmp_path_factory.mktemp("zero") / "policy")
 
 
 @pytest.fixture(scope="module")

@@ -12,16 +12,11 @@ quadchair.trip --policy models/policies/ascent ...`); none climbs yet.
 import json
 import math
 
-from brax.training.acme import running_statistics
-import jax
-import jax.numpy as jp
 import numpy as np
 import pytest
 
-from quadchair import checkpoint
+from conftest import export_zero_policy
 from quadchair import config as config_lib
-from quadchair import env as env_lib
-from quadchair import ppo
 from quadchair import trip
 from quadchair import wheeled
 
@@ -162,20 +157,7 @@ def zero_policy(tmp_path_factory):
   cfg = config_lib.base_config("ascent")
   cfg.ppo.policy_hidden_layer_sizes = (8,)
   cfg.ppo.value_hidden_layer_sizes = (8,)
-  env = env_lib.StairEnv(cfg.env)
-  sizes = env.observation_size
-  nets = ppo.make_networks(cfg.ppo, sizes, env.action_size)
-  spec = {k: jax.ShapeDtypeStruct(v[-1:], jp.float32) for k, v in sizes.items()}
-  policy = jax.tree_util.tree_map(
-      jp.zeros_like, nets.policy_network.init(jax.random.PRNGKey(0)))
-  params = (running_statistics.init_state(spec), policy,
-            nets.value_network.init(jax.random.PRNGKey(1)))
-  meta = {"config": cfg.to_dict(), "task": "ascent",
-          "observation_size": {k: list(v) for k, v in sizes.items()},
-          "action_size": env.action_size, "device_count": 1, "env_steps": 0}
-  out = tmp_path_factory.mktemp("zero") / "policy"
-  checkpoint.export_policy(out, params, meta)
-  return out
+  return export_zero_policy(cfg, tmp_path_factory.mktemp("zero") / "policy")
 
 
 @pytest.fixture(scope="module")
