@@ -40,6 +40,51 @@ def view(d: mujoco.MjData) -> DataView:
   )
 
 
+class Controller:
+  """The env's control code, jitted for the CPU, driving any C MuJoCo data.
+
+  One decision (`decide`) is exactly `StairEnv.step`'s loop: per TG update
+  `control` -> `physics_step()` x substeps -> `quick_fall`, then
+  `finish_step`. CpuSim and the trip's climb both use it; only who steps
+  the physics (and records it) differs.
+  """
+
+  def __init__(self, env: env_lib.StairEnv):
+    c = env.config
+    self.env = env
+    self.n_tg = int(round(c.ctrl_dt / c.tg_dt))
+    self.n_sub = int(round(c.tg_dt / c.sim_dt))
+    self.control = jax.jit(env.control)
+    self.quick_fall = jax.jit(env.quick_fall)
+    self.finish = jax.jit(env.finish_step)
+    self.initial = jax.jit(env.initial_info)
+    self.observe = jax.jit(env.observe)
+
+  def readings(self, model, data, ids) -> sensors.Readings:
+    r = sensors.from_mujoco(model, data, ids, self.env.config.lidar)
+    return sensors.Readings(*[np.asarray(x, np.float32) for x in r])
+
+  def decide(self, info, model, data, action, physics_step):
+    """One policy decision; returns (obs, outcome, info, readings)."""
+    ids = self.env.ids
+    fell = np.zeros((), bool)
+    action = jp.asarray(action, jp.float32)
+    trunk = ids.trunk
+    for _ in range(self.n_tg):
+      ctrl, updates = self.control(
+          info, np.float32(data.xpos[trunk]),
+          np.float32(data.xmat[trunk]).reshape(3, 3), action,
+      )
+      data.ctrl[:] = np.asarray(ctrl)
+      for _ in range(self.n_sub):
+        physics_step()
+      info = {**info, **updates, "tg_step": info["tg_step"] + 1}
+      fell = fell | self.quick_fall(info, view(data))
+    readings = self.readings(model, data, ids)
+    obs, out, info = self.finish(info, readings, action, view(data), fell)
+    return obs, out, info, readings
+
+
 class CpuSim:
   """One robot in C MuJoCo; `reset` then `step(action)` like the env."""
 
@@ -52,24 +97,16 @@ class CpuSim:
     self.ids = e.ids
     self._mass0 = self.model.body_mass.copy()
     self._inertia0 = self.model.body_inertia.copy()
-    self._n_tg = int(round(e.config.ctrl_dt / e.config.tg_dt))
-    self._n_sub = int(round(e.config.tg_dt / e.config.sim_dt))
-    self._control = jax.jit(e.control)
-    self._quick_fall = jax.jit(e.quick_fall)
-    self._finish = jax.jit(e.finish_step)
+    self.controller = Controller(e)
     self._scene = jax.jit(e.scene_params)
     self._start = jax.jit(e.start_qpos)
     self._mocap = jax.jit(e.mocap_pos)
-    self._initial = jax.jit(e.initial_info)
-    self._observe = jax.jit(e.observe)
     self.info = None
     self.obs = None
     self.last_readings = None  # Readings after the latest reset or step
 
   def readings(self) -> sensors.Readings:
-    r = sensors.from_mujoco(self.model, self.data, self.ids,
-                            self.config.lidar)
-    return sensors.Readings(*[np.asarray(x, np.float32) for x in r])
+    return self.controller.readings(self.model, self.data, self.ids)
 
   def reset(self, rng, level: int = 0, overrides: dict | None = None):
     """Starts an episode at curriculum `level` (ignored without curriculum).
@@ -95,30 +132,16 @@ class CpuSim:
     mujoco.mj_forward(m, d)
     readings = self.readings()._replace(toe_force=np.zeros((4, 3), np.float32))
     self.last_readings = readings
-    self.info = self._initial(k_info, cur, riser, goal_index, mass, distance,
-                              readings)
-    self.obs = self._observe(self.info, readings)
+    self.info = self.controller.initial(k_info, cur, riser, goal_index, mass,
+                                        distance, readings)
+    self.obs = self.controller.observe(self.info, readings)
     return self.obs
 
   def step(self, action):
     """One policy decision. Returns (obs, outcome dict, info)."""
     m, d = self.model, self.data
-    info = self.info
-    fell = np.zeros((), bool)
-    action = jp.asarray(action, jp.float32)
-    trunk = self.ids.trunk
-    for _ in range(self._n_tg):
-      ctrl, updates = self._control(
-          info, np.float32(d.xpos[trunk]),
-          np.float32(d.xmat[trunk]).reshape(3, 3), action,
-      )
-      d.ctrl[:] = np.asarray(ctrl)
-      for _ in range(self._n_sub):
-        mujoco.mj_step(m, d)
-      info = {**info, **updates, "tg_step": info["tg_step"] + 1}
-      fell = fell | self._quick_fall(info, view(d))
-    readings = self.readings()
+    obs, out, info, readings = self.controller.decide(
+        self.info, m, d, action, lambda: mujoco.mj_step(m, d))
     self.last_readings = readings
-    obs, out, info = self._finish(info, readings, action, view(d), fell)
     self.info, self.obs = info, obs
     return obs, out, info

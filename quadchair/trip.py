@@ -78,7 +78,6 @@ from quadchair import gait  # pylint: disable=wrong-import-position
 from quadchair import kinematics  # pylint: disable=wrong-import-position
 from quadchair import posture  # pylint: disable=wrong-import-position
 from quadchair import scene  # pylint: disable=wrong-import-position
-from quadchair import sensors  # pylint: disable=wrong-import-position
 from quadchair import stairs  # pylint: disable=wrong-import-position
 from quadchair import wheeled  # pylint: disable=wrong-import-position
 
@@ -402,29 +401,14 @@ class Recorder:
 
 
 class Climber:
-  """`cpu_sim.CpuSim.step`'s loop with every physics step recorded.
-
-  Calls the env's public functions exactly as CpuSim does (control ->
-  mj_step x n -> quick_fall per TG update; finish_step per decision), but
-  the episode begins from the current MjData (`begin`) instead of a reset.
-  """
+  """The env's control loop (`cpu_sim.Controller`) with every physics step
+  recorded; the episode begins from the current MjData (`begin`) instead of
+  a reset."""
 
   def __init__(self, env: env_lib.StairEnv):
     self.env = env
-    c = env.config
-    self._n_tg = int(round(c.ctrl_dt / c.tg_dt))
-    self._n_sub = int(round(c.tg_dt / c.sim_dt))
-    self._control = jax.jit(env.control)
-    self._quick_fall = jax.jit(env.quick_fall)
-    self._finish = jax.jit(env.finish_step)
-    self._initial = jax.jit(env.initial_info)
-    self._observe = jax.jit(env.observe)
+    self._ctl = cpu_sim.Controller(env)
     self.info = None
-
-  def _readings(self, rec: Recorder):
-    r = sensors.from_mujoco(rec.model, rec.data, rec.ids,
-                            self.env.config.lidar)
-    return sensors.Readings(*[np.asarray(x, np.float32) for x in r])
 
   def begin(self, rec: Recorder, rng, riser, goal_index, mass):
     """Episode info from the robot's state; returns the first observation."""
@@ -432,31 +416,17 @@ class Climber:
     level = curriculum.num_levels(cc) - 1
     cur = curriculum.State(jp.int32(level), jp.int32(0), jp.int32(0))
     distance = curriculum.goal_distances(cc)[goal_index]
-    readings = self._readings(rec)._replace(
+    readings = self._ctl.readings(rec.model, rec.data, rec.ids)._replace(
         toe_force=np.zeros((4, 3), np.float32))
-    self.info = self._initial(rng, cur, jp.float32(riser),
-                              jp.int32(goal_index), jp.float32(mass),
-                              jp.float32(distance), readings)
-    return self._observe(self.info, readings)
+    self.info = self._ctl.initial(rng, cur, jp.float32(riser),
+                                  jp.int32(goal_index), jp.float32(mass),
+                                  jp.float32(distance), readings)
+    return self._ctl.observe(self.info, readings)
 
   def step(self, rec: Recorder, action):
     """One policy decision; returns (obs, outcome)."""
-    d, info = rec.data, self.info
-    fell = np.zeros((), bool)
-    action = jp.asarray(action, jp.float32)
-    trunk = rec.ids.trunk
-    for _ in range(self._n_tg):
-      ctrl, updates = self._control(
-          info, np.float32(d.xpos[trunk]),
-          np.float32(d.xmat[trunk]).reshape(3, 3), action)
-      d.ctrl[:] = np.asarray(ctrl)
-      for _ in range(self._n_sub):
-        rec.step()
-      info = {**info, **updates, "tg_step": info["tg_step"] + 1}
-      fell = fell | self._quick_fall(info, cpu_sim.view(d))
-    obs, out, info = self._finish(info, self._readings(rec), action,
-                                  cpu_sim.view(d), fell)
-    self.info = info
+    obs, out, self.info, _ = self._ctl.decide(self.info, rec.model, rec.data,
+                                              action, rec.step)
     return obs, out
 
 
