@@ -6,6 +6,11 @@ physics: mjx.step of the PD-held robot (home posture, 57 kg passenger) on the
   default stair scene, vmapped; physics steps/s.
 env: StairEnv.step with every sensor on (control steps/s, i.e. policy
   decisions), with and without LiDAR; plus the peak device memory.
+  `--backend mjx mujoco` times both physics backends side by side (the C
+  MuJoCo one at each of `--threads`), e.g. on a CPU:
+
+  python experiments/benchmark.py --only env --backend mjx mujoco \
+      --envs 64 256 --threads 1 2 --out cpu.json
 Each number is timed after compilation over `--seconds` of stepping. The
 record names the device; copy it into experiments/benchmarks.md.
 """
@@ -69,10 +74,12 @@ def physics(batch: int, seconds: float, unroll: int = 10):
 
 
 def env_steps(batch: int, seconds: float, lidar: bool, unroll: int = 10,
-              ctrl_dt: float = 0.02):
+              ctrl_dt: float = 0.02, backend: str = "mjx", threads: int = 0):
   c = env_lib.default_config("ascent")
   c.lidar.enabled = lidar
   c.ctrl_dt = ctrl_dt
+  c.backend = backend
+  c.mujoco_threads = threads
   e = env_lib.StairEnv(c)
   state = jax.jit(jax.vmap(e.reset))(
       jax.random.split(jax.random.PRNGKey(0), batch)
@@ -86,7 +93,8 @@ def env_steps(batch: int, seconds: float, lidar: bool, unroll: int = 10,
     return jax.lax.scan(body, s, None, length=unroll)[0]
 
   n, dt, compile_s = _time(run, state, seconds)
-  return {"kind": "env", "envs": batch, "lidar": lidar,
+  return {"kind": "env", "envs": batch, "lidar": lidar, "backend": backend,
+          "threads": e.physics.nthread if backend == "mujoco" else None,
           "rays": int(2 * c.lidar.num_azimuth * len(c.lidar.layers_deg))
           if lidar else 0, "ctrl_dt": ctrl_dt,
           "steps_per_s": n * unroll * batch / dt, "compile_s": compile_s,
@@ -99,6 +107,10 @@ def main():
   p.add_argument("--envs", type=int, nargs="+", default=[1024, 4096, 8192])
   p.add_argument("--seconds", type=float, default=10.0)
   p.add_argument("--only", choices=("physics", "env"), default=None)
+  p.add_argument("--backend", nargs="+", default=["mjx"],
+                 choices=("mjx", "mujoco"), help="env physics backends")
+  p.add_argument("--threads", type=int, nargs="+", default=[0],
+                 help="C MuJoCo threads (0 = all cores)")
   args = p.parse_args()
   device = jax.local_devices()[0]
   records = []
@@ -113,9 +125,13 @@ def main():
     for b in args.envs:
       record(physics(b, args.seconds))
   if args.only in (None, "env"):
-    for b in args.envs:
-      record(env_steps(b, args.seconds, lidar=True))
-    record(env_steps(max(args.envs), args.seconds, lidar=False))
+    for backend in args.backend:
+      for threads in (args.threads if backend == "mujoco" else [0]):
+        for b in args.envs:
+          record(env_steps(b, args.seconds, lidar=True, backend=backend,
+                           threads=threads))
+    if "mjx" in args.backend:
+      record(env_steps(max(args.envs), args.seconds, lidar=False))
 
 
 if __name__ == "__main__":

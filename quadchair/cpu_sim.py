@@ -18,6 +18,7 @@ import numpy as np
 
 from quadchair import curriculum
 from quadchair import env as env_lib
+from quadchair import physics
 from quadchair import scene
 from quadchair import sensors
 
@@ -93,6 +94,7 @@ class CpuSim:
     e = self.env
     self.config = e.config
     self.model = copy.deepcopy(e.mj_model)  # MuJoCo sensors stay enabled
+    physics.disable_autoreset(self.model)  # a blow-up ends as "diverged"
     self.data = mujoco.MjData(self.model)
     self.ids = e.ids
     self._mass0 = self.model.body_mass.copy()

@@ -17,11 +17,12 @@ boxes (mocap bodies), the passenger mass replaces the passenger's mass and
 inertia in the model used by that environment's step, the goal selects a
 precomputed navigation field.
 
-The control and observation functions (`control`, `observe`, `outcome`) are
+Physics is a backend (`quadchair.physics`, `env.backend`): MJX for GPUs, or
+C MuJoCo on a thread pool called from the same jitted step, for CPUs. The
+control and observation functions (`control`, `observe`, `outcome`) are
 public and backend-free: the CPU MuJoCo evaluator calls the same ones.
 """
 
-import copy
 import math
 from typing import Any
 
@@ -30,7 +31,6 @@ import jax
 import jax.numpy as jp
 import ml_collections
 import mujoco
-from mujoco import mjx
 import numpy as np
 
 from quadchair import chair
@@ -39,6 +39,7 @@ from quadchair import curriculum
 from quadchair import gait
 from quadchair import kinematics
 from quadchair import navigation
+from quadchair import physics
 from quadchair import posture
 from quadchair import rewards
 from quadchair import scene
@@ -79,7 +80,12 @@ def default_config(task: str = "ascent") -> ml_collections.ConfigDict:
   # 0.05 s lets exploration noise (std 0.25) survive 4x longer than steps
   # do (experiments/gait_stability.md) and still settles in 0.15 s.
   c.residual_filter_s = 0.05
-  c.impl = "jax"  # MJX backend: "jax" or "warp" (needs warp-lang)
+  # Physics: "mjx" (MJX, for GPUs), "mujoco" (C MuJoCo on a thread pool,
+  # called from the jitted step: the fast choice on a CPU) or "auto" (MJX
+  # where JAX has an accelerator, else C MuJoCo).
+  c.backend = "auto"
+  c.impl = "jax"  # MJX implementation: "jax" or "warp" (needs warp-lang)
+  c.mujoco_threads = 0  # C MuJoCo threads; 0 = all cores this process has
   c.gait = gait.default_config()
   c.lidar = sensors.lidar_config()
   c.reward = rewards.default_config("paper")
@@ -103,6 +109,7 @@ def check_config(c) -> None:
     raise ValueError(f"unknown task {c.task!r}: use 'ascent' or 'descent'")
   if c.impl not in ("jax", "warp"):
     raise ValueError(f"unknown impl {c.impl!r}: use 'jax' or 'warp'")
+  physics.check_backend(c.backend, c.mujoco_threads)
   if not 0 < c.sim_dt <= c.tg_dt <= c.ctrl_dt:
     raise ValueError("need 0 < sim_dt <= tg_dt <= ctrl_dt")
   for fine, coarse in (("sim_dt", "tg_dt"), ("tg_dt", "ctrl_dt")):
@@ -144,20 +151,17 @@ class StairEnv:
               c.curriculum.kick_max + c.curriculum.top_riser_jitter,
           ),
       )
-    self.mj_model, self.built = scene.load(spec, c.task)
+    # The C MuJoCo model of this scene (the evaluator, trip and renderer
+    # use it); the physics backend loads its own variant of the same MJCF.
+    self.mj_model, self.built = scene.load(spec, c.task, sensors="mjcf+toe")
     self.mj_model.opt.timestep = c.sim_dt
     self.ids = scene.Ids.resolve(self.mj_model, self.built)
     self.geometry = kinematics.LegGeometry.from_model(self.mj_model)
+    self.physics = self._make_physics(spec)
 
-    # MJX computes no MuJoCo sensors: observations come from `Readings`.
     m = self.mj_model
-    m_for_mjx = copy.deepcopy(m)
-    m_for_mjx.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
-    self.mjx_model = mjx.put_model(m_for_mjx, impl=c.impl)
-    d = mujoco.MjData(m_for_mjx)
-    mujoco.mj_resetDataKeyframe(m_for_mjx, d, 0)
-    mujoco.mj_forward(m_for_mjx, d)
-    self._data0 = mjx.put_data(m_for_mjx, d, impl=c.impl)
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, 0)
     # Episodes start in the (shifted) home stance.
     self._action_size = gait.action_size(self._gait)
     self._stance = posture.NOMINAL_FEET + np.array([c.stance_shift_x, 0, 0])
@@ -237,7 +241,7 @@ class StairEnv:
 
   @property
   def backend(self) -> str:
-    return "mjx"
+    return self.physics.name
 
   @property
   def dt(self) -> float:
@@ -253,7 +257,11 @@ class StairEnv:
 
   def reset(self, rng: jax.Array) -> State:
     rng, key_cur = jax.random.split(rng)
-    cur = curriculum.init(self._config.curriculum, key_cur)
+    return self.reset_at(rng, curriculum.init(self._config.curriculum,
+                                              key_cur))
+
+  def reset_at(self, rng: jax.Array, cur: curriculum.State) -> State:
+    """A new episode at curriculum state `cur` (a resumed run's levels)."""
     data, info, obs = self._reset_episode(rng, cur)
     zero = jp.zeros(())
     metrics = self._zero_metrics()
@@ -263,26 +271,23 @@ class StairEnv:
     c = self._config
     info = state.info
     data = state.pipeline_state
-    model = self._model_for(info["mass"])
     trunk = self.ids.trunk
+    last = self._n_tg - 1
 
-    def substep(d, _):
-      return mjx.step(model, d), None
-
-    def tg_update(carry, _):
+    def tg_update(carry, i):
       data, info, fell = carry
       ctrl, updates = self.control(
           info, data.xpos[trunk], data.xmat[trunk], action
       )
-      data = data.replace(ctrl=ctrl)
-      data, _ = jax.lax.scan(substep, data, None, length=self._n_substeps)
+      data = self.physics.step(data, ctrl, info["mass"], self._n_substeps,
+                               sense=i == last)
       info = {**info, **updates, "tg_step": info["tg_step"] + 1}
       return (data, info, fell | self.quick_fall(info, data)), None
 
     (data, info, fell), _ = jax.lax.scan(
-        tg_update, (data, info, jp.zeros((), bool)), None, length=self._n_tg
+        tg_update, (data, info, jp.zeros((), bool)), jp.arange(self._n_tg)
     )
-    readings = self._readings(data)
+    readings = self.physics.readings(data)
     obs, out, info = self.finish_step(info, readings, action, data, fell)
     reward, terms = out["reward"], out["terms"]
     done, success = out["done"], out["success"]
@@ -294,7 +299,7 @@ class StairEnv:
     cur = curriculum.update(c.curriculum, cur, done, success)
     rng, key_reset = jax.random.split(info["rng"])
     info = {**info, "rng": rng}
-    r_data, r_info, r_obs = self._reset_episode(key_reset, cur)
+    r_data, r_info, r_obs = self._reset_episode(key_reset, cur, active=done)
     keep = {"truncation", "time_out"}
     select = lambda a, b: jp.where(done, a, b)
     data = jax.tree_util.tree_map(select, r_data, data)
@@ -318,8 +323,10 @@ class StairEnv:
     C MuJoCo's); `fell` is a fall seen at an intermediate TG update.
     """
     info = {**info, "step": info["step"] + 1}
+    finite = physics_finite(data, readings)
+    readings = _sanitize(readings, finite)
     obs = self.observe(info, readings)
-    out = self.outcome(info, readings, action, data, fell)
+    out = self.outcome(info, readings, action, data, fell, finite)
     seat_abs = jp.maximum(jp.abs(out["seat_pitch"]), jp.abs(out["seat_roll"]))
     info = {
         **info,
@@ -422,7 +429,7 @@ class StairEnv:
         rot_t @ readings.lin_vel,
         jp.array([
             height,
-            info["riser"] * 10.0,
+            info["riser"] / max(c.curriculum.kick_max, 0.01),
             info["mass"] / self._passenger_mass0,
             self.goal_distance(info, readings.pos[:2]) / 7.0,
             info["level"] / max(curriculum.num_levels(c.curriculum) - 1, 1),
@@ -472,10 +479,13 @@ class StairEnv:
     return fell
 
   def outcome(self, info, readings: sensors.Readings, action, data,
-              fell_during=False):
+              fell_during=False, finite=True):
     """Reward terms, termination and episode flags of one control step.
 
     `fell_during`: a fall seen at an intermediate TG update of this step.
+    `finite`: False if the physics diverged (NaN/inf state): the episode
+    ends as a fall ("diverged") with the fall penalty, on the readings
+    `_sanitize` made safe.
     """
     c = self._config
     xy = readings.pos[:2]
@@ -499,8 +509,8 @@ class StairEnv:
     out_of_bounds = (xy[0] < b[0]) | (xy[0] > b[1]) | (xy[1] < b[2]) | (
         xy[1] > b[3]
     )
-    finite = jp.all(jp.isfinite(data.qpos)) & jp.all(jp.isfinite(data.qvel))
-    fell = fell | out_of_bounds | ~finite | fell_during
+    diverged = ~jp.asarray(finite)
+    fell = fell | out_of_bounds | diverged | fell_during
     success = reached & ~fell
     timeout = (info["step"] >= self._episode_steps) & ~success & ~fell
     done = success | fell | timeout
@@ -521,10 +531,16 @@ class StairEnv:
         prev_action=info["prev_action"],
         foot_vel=foot_vel,
         stance=stance,
-        tilt=tilt,
+        attitude=rewards.upright(*sensors.pitch_roll(readings.rot),
+                                 c.reward.upright_free_pitch),
+        touched=touched,
     )
     total, terms = rewards.combine(c.reward, paper, shaping, c.ctrl_dt)
-    total = jp.where(finite, total, 0.0)
+    # A diverged step earns the fall penalty alone, whatever NaN it saw.
+    fall_only = c.reward.scales.fall * c.reward.fall
+    terms = {k: jp.where(diverged, fall_only if k == "fall" else 0.0, v)
+             for k, v in terms.items()}
+    total = jp.where(diverged, fall_only, total)
     return {
         "reward": total,
         "terms": terms,
@@ -532,6 +548,7 @@ class StairEnv:
         "success": success,
         "fell": fell,
         "touched": touched,
+        "diverged": diverged,
         "timeout": timeout,
         "goal_distance": goal_distance,
         "seat_pitch": seat_pitch,
@@ -557,16 +574,15 @@ class StairEnv:
   # Internals
   # ------------------------------------------------------------------
 
-  def _readings(self, data) -> sensors.Readings:
-    return sensors.from_mjx(self.mjx_model, data, self.ids, self._config.lidar)
-
-  def _model_for(self, mass):
-    body_mass, body_inertia = scene.passenger_inertia(
-        self.mj_model, self.ids, mass
-    )
-    return self.mjx_model.tree_replace(
-        {"body_mass": body_mass, "body_inertia": body_inertia}
-    )
+  def _make_physics(self, spec: stairs.StairSpec):
+    c = self._config
+    if physics.resolve(c.backend) == "mjx":
+      model, _ = scene.load(spec, c.task, sensors="mjcf")
+    else:
+      model, _ = scene.load(spec, c.task, sensors="toe")
+    model.opt.timestep = c.sim_dt
+    return physics.make(c.backend, model, self.ids, c.lidar, impl=c.impl,
+                        nthread=c.mujoco_threads)
 
   def scene_params(self, rng, cur: curriculum.State):
     """Riser (m), goal index, passenger mass (kg) for a curriculum state."""
@@ -601,20 +617,17 @@ class StairEnv:
         jp.concatenate([goal_xy, goal_z[None]])
     )
 
-  def _reset_episode(self, rng, cur: curriculum.State):
+  def _reset_episode(self, rng, cur: curriculum.State, active=None):
+    """A new episode's (data, info, obs); `active` (bool) tells a backend
+    which envs really restart (the others' results are discarded)."""
     k_scene, k_start, rng = jax.random.split(rng, 3)
     riser, goal_index, mass, distance = self.scene_params(k_scene, cur)
     qpos = self.start_qpos(k_start, riser)
-    data = self._data0.replace(
-        qpos=qpos,
-        qvel=jp.zeros_like(self._data0.qvel),
-        qacc_warmstart=jp.zeros_like(self._data0.qacc_warmstart),
-        ctrl=jp.asarray(self._home_ctrl),
-        mocap_pos=self.mocap_pos(riser, goal_index),
-        time=jp.zeros(()),
+    data = self.physics.reset(
+        qpos, jp.asarray(self._home_ctrl, jp.float32),
+        self.mocap_pos(riser, goal_index), mass, active,
     )
-    data = mjx.kinematics(self.mjx_model, data)
-    readings = self._readings(data)._replace(
+    readings = self.physics.readings(data)._replace(
         toe_force=jp.zeros((4, 3))
     )
     info = self.initial_info(rng, cur, riser, goal_index, mass, distance,
@@ -677,6 +690,7 @@ class StairEnv:
         "success": success.astype(jp.float32),
         "fall": out["fell"].astype(jp.float32),
         "touch": out["touched"].astype(jp.float32),
+        "diverged": out["diverged"].astype(jp.float32),
         "timeout": out["timeout"].astype(jp.float32),
         "return": ep_return,
         "length": info["step"].astype(jp.float32) * self._config.ctrl_dt,
@@ -697,12 +711,29 @@ class StairEnv:
     return m
 
 
+def physics_finite(data, readings: sensors.Readings):
+  """False once the physics state or a reading is NaN or infinite."""
+  leaves = [data.qpos, data.qvel] + list(readings)
+  return jp.all(jp.array([jp.all(jp.isfinite(x)) for x in leaves]))
+
+
+def _sanitize(readings: sensors.Readings, finite) -> sensors.Readings:
+  """Readings with non-finite values replaced (an upright pose at rest), so
+  a diverged step yields finite observations, rewards and metrics."""
+  safe = sensors.Readings(*[jp.zeros_like(x) for x in readings])._replace(
+      rot=jp.eye(3), seat_rot=jp.eye(3)
+  )
+  return jax.tree_util.tree_map(
+      lambda x, s: jp.where(finite, x, s), readings, safe
+  )
+
+
 def _strong(tree):
   """Drops weak types so reset and step outputs have identical dtypes."""
   return jax.tree_util.tree_map(lambda x: jp.asarray(x, dtype=x.dtype), tree)
 
 
-_EPISODE_KEYS = ("done", "success", "fall", "touch", "timeout", "return",
-                 "length", "level", "riser", "distance", "mass",
+_EPISODE_KEYS = ("done", "success", "fall", "touch", "diverged", "timeout",
+                 "return", "length", "level", "riser", "distance", "mass",
                  "seat_max_deg")
 

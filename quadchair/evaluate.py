@@ -66,14 +66,21 @@ def env_config(meta: dict, sc: Scenario):
   import ml_collections  # pylint: disable=import-outside-toplevel
 
   from quadchair import config as config_lib  # pylint: disable=import-outside-toplevel
+  from quadchair import env as env_lib  # pylint: disable=import-outside-toplevel
 
   cfg = ml_collections.ConfigDict(meta["config"])
-  env = cfg.env
+  # Fields added since the checkpoint was written take their defaults.
+  env = env_lib.default_config(cfg.env.task)
+  env.update(cfg.env.to_dict())
   if sc.task != env.task:
     raise EvalError(
         f"the checkpoint was trained for {env.task!r}, not {sc.task!r}:"
         f" evaluate it with --task {env.task}"
     )
+  # Full difficulty whatever training relaxed: every trunk, chair or
+  # passenger touch (and a leg on a wall) ends the episode as a failure.
+  env.termination.touch = True
+  env.backend = "mujoco"  # CpuSim steps its own MjData; this is the cheap one
   cur = env.curriculum
   cur.enabled = False
   cur.top_riser_jitter = 0.0
@@ -433,7 +440,9 @@ def mjx_outcomes(path, scenario: Scenario, seeds) -> np.ndarray:
   from quadchair import ppo  # pylint: disable=import-outside-toplevel
 
   networks, params, meta = checkpoint.load_policy(path)
-  env = env_lib.StairEnv(env_config(meta, scenario))
+  cfg = env_config(meta, scenario)
+  cfg.backend = "mjx"
+  env = env_lib.StairEnv(cfg)
   policy = ppo.make_inference_fn(networks)(params, deterministic=True)
   keys = jax.vmap(jax.random.PRNGKey)(jp.asarray(seeds))
   cur = curriculum.State(jp.zeros((), jp.int32), jp.zeros((), jp.int32),

@@ -25,7 +25,7 @@ import ml_collections
 
 PAPER_TERMS = ("goal", "lin_vel", "ang_vel", "base_motion", "fall")
 SHAPING_TERMS = ("progress", "seat_level", "action_rate", "foot_slip",
-                 "upright")
+                 "upright", "touch")
 PAPER_DECISION_DT = 0.1  # s, the paper's decision period
 
 
@@ -48,8 +48,14 @@ def default_config(preset: str = "paper") -> ml_collections.ConfigDict:
   scales.seat_level = -2.0 if shaped else 0.0  # per rad^2 s
   scales.action_rate = -0.05 if shaped else 0.0  # per unit^2 s
   scales.foot_slip = -2.0 if shaped else 0.0  # per (m/s)^2 s, stance feet
-  scales.upright = -2.0 if shaped else 0.0  # per rad^2 s of trunk tilt
+  scales.upright = -2.0 if shaped else 0.0  # per rad^2 s, see upright_free
+  # per second of a trunk/chair/passenger (or leg-wall) touch; the training
+  # presets use it where they let touches go on instead of ending episodes.
+  scales.touch = 0.0
   c.scales = scales
+  # Trunk pitch (rad) the upright term leaves free: stairs need the trunk to
+  # pitch with the flight (22 deg on the paper's stair); roll is never free.
+  c.upright_free_pitch = 0.0
   return c
 
 
@@ -57,6 +63,16 @@ def check(c) -> None:
   if c.preset not in ("paper", "shaped"):
     raise ValueError(
         f"unknown reward preset {c.preset!r}: use 'paper' or 'shaped'"
+    )
+  if c.scales.touch > 0:
+    raise ValueError(
+        f"reward.scales.touch={c.scales.touch}: a touch is penalised, use a"
+        " value <= 0"
+    )
+  if not 0 <= c.upright_free_pitch < 1.5:
+    raise ValueError(
+        f"reward.upright_free_pitch={c.upright_free_pitch} rad: use"
+        " [0, 1.5)"
     )
 
 
@@ -97,8 +113,15 @@ def paper_terms(c, lin_vel, ang_vel, nav_dir, heading_error, reached, fell):
   }
 
 
+def upright(pitch, roll, free_pitch):
+  """Squared trunk attitude error (rad^2): roll, plus pitch beyond
+  +-free_pitch."""
+  excess = jp.maximum(jp.abs(pitch) - free_pitch, 0.0)
+  return roll**2 + excess**2
+
+
 def shaping_terms(progress, seat_pitch, seat_roll, action, prev_action,
-                  foot_vel, stance, tilt):
+                  foot_vel, stance, attitude, touched):
   """Shaping terms (unscaled, per second; progress per metre).
 
   Args:
@@ -107,7 +130,8 @@ def shaping_terms(progress, seat_pitch, seat_roll, action, prev_action,
     action, prev_action: policy actions of this and the previous step.
     foot_vel: (4, 3) toe velocities, world (m/s).
     stance: (4,) bool, feet the TG holds on the ground.
-    tilt: rad between the trunk's up axis and the world's.
+    attitude: rad^2, `upright(...)` of the trunk.
+    touched: bool, a trunk/chair/passenger or leg-wall touch this step.
   """
   slip = jp.sum(jp.sum(foot_vel[:, :2] ** 2, axis=-1) * stance)
   return {
@@ -115,7 +139,8 @@ def shaping_terms(progress, seat_pitch, seat_roll, action, prev_action,
       "seat_level": seat_pitch**2 + seat_roll**2,
       "action_rate": jp.sum((action - prev_action) ** 2),
       "foot_slip": slip,
-      "upright": tilt**2,
+      "upright": attitude,
+      "touch": jp.asarray(touched, jp.float32),
   }
 
 

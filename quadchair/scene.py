@@ -65,19 +65,59 @@ def spec_from(stair) -> stairs.StairSpec:
   return stairs.StairSpec(**fields)
 
 
+# Sensor sets a scene can be compiled with: the MJCF's own; the MJCF's plus
+# one net-contact-force sensor per toe (what C MuJoCo reads the toe forces
+# from); the toe sensors alone (the C MuJoCo training backend, which needs
+# nothing else and saves the other sensors' cost on every step).
+SENSOR_SETS = ("mjcf", "mjcf+toe", "toe")
+
+
+def toe_contact_sensors() -> str:
+  """MJCF of the toe force sensors: MuJoCo's net contact force on each toe
+  geom (world frame; the sensor reports the force the toe exerts, so the
+  force on the toe is its negative)."""
+  rows = "".join(
+      f'<contact name="{g}_contact" geom1="{g}" data="force"'
+      ' reduce="netforce"/>'
+      for g in constants.TOE_GEOMS
+  )
+  return f"<sensor>{rows}</sensor>"
+
+
 def load(
     stair="stairs",
     task: stairs.Task = "ascent",
     robot_xml: pathlib.Path = constants.ROBOT_XML,
+    sensors: str = "mjcf",
 ):
-  """Returns (MjModel, StairScene) for a staircase and task."""
+  """Returns (MjModel, StairScene) for a staircase and task.
+
+  `sensors` picks one of SENSOR_SETS (MJX accepts only "mjcf": it has no
+  net-force contact sensor).
+  """
   if task not in ("ascent", "descent"):
     raise ValueError(f"unknown task {task!r}: use 'ascent' or 'descent'")
+  if sensors not in SENSOR_SETS:
+    raise ValueError(f"unknown sensor set {sensors!r}: use {SENSOR_SETS}")
   spec = spec_from(stair)
   built = stairs.build(spec)
   name = stair if isinstance(stair, str) else spec.kind
   xml = stairs.to_mjcf(built, name, task, robot_file=robot_xml.name)
-  model = compile_xml(xml, _robot_assets(robot_xml), f"scene {name!r}")
+  if sensors == "mjcf":
+    model = compile_xml(xml, _robot_assets(robot_xml), f"scene {name!r}")
+    return model, built
+  head, tail = xml.rsplit("</mujoco>", 1)
+  xml = head + toe_contact_sensors() + "</mujoco>" + tail
+  try:
+    mj_spec = mujoco.MjSpec.from_string(xml, _robot_assets(robot_xml))
+    if sensors == "toe":
+      for s in list(mj_spec.sensors):
+        if s.type != mujoco.mjtSensor.mjSENS_CONTACT:
+          mj_spec.delete(s)
+    model = mj_spec.compile()
+  except ValueError as e:
+    reason = str(e).strip().splitlines()[0] if str(e).strip() else "unknown"
+    raise ModelError(f"scene {name!r} does not load in MuJoCo: {reason}") from None
   return model, built
 
 

@@ -95,9 +95,9 @@ def _lidar_world(rot, c):
   return jp.einsum("ij,srj->sri", rot, dirs)
 
 
-def _toe_forces(geom1, geom2, force_world, toe_geoms, xp=jp):
-  """Sums contact forces acting on each toe geom; (4, 3). xp: jnp or np."""
-  toe = xp.asarray(toe_geoms)
+def _toe_forces(geom1, geom2, force_world, toe_geoms):
+  """Sums contact forces acting on each toe geom; (4, 3)."""
+  toe = jp.asarray(toe_geoms)
   on2 = (geom2[None, :] == toe[:, None]).astype(force_world.dtype)
   on1 = (geom1[None, :] == toe[:, None]).astype(force_world.dtype)
   # The contact force acts on geom2 along +normal, on geom1 oppositely.
@@ -146,10 +146,26 @@ def from_mjx(m: mjx.Model, d: mjx.Data, ids: scene.Ids, lidar_cfg) -> Readings:
   )
 
 
+def toe_contact_addresses(m: mujoco.MjModel) -> list[int]:
+  """sensordata addresses of the toe contact sensors (scene.load with
+  sensors="mjcf+toe" or "toe"), LEGS order."""
+  try:
+    return [int(m.sensor(f"{g}_contact").adr[0]) for g in constants.TOE_GEOMS]
+  except KeyError:
+    raise ValueError(
+        "this model has no toe contact sensors: load the scene with"
+        ' scene.load(..., sensors="mjcf+toe")'
+    ) from None
+
+
 def from_mujoco(
     m: mujoco.MjModel, d: mujoco.MjData, ids: scene.Ids, lidar_cfg
 ) -> Readings:
-  """Readings from CPU MuJoCo (numpy), the same quantities as `from_mjx`."""
+  """Readings from CPU MuJoCo (numpy), the same quantities as `from_mjx`.
+
+  Toe forces are MuJoCo's toe contact sensors (net contact force on each
+  toe, world frame), so sensors must be enabled in `m`.
+  """
   rot = d.xmat[ids.trunk].reshape(3, 3).copy()
   if lidar_cfg.enabled:
     dirs = np.einsum("ij,srj->sri", rot, lidar_directions(lidar_cfg))
@@ -170,21 +186,9 @@ def from_mujoco(
     )
   else:
     lidar = np.zeros((0,))
-  g1, g2, fw = [], [], []
-  f6 = np.zeros(6)
-  for i in range(d.ncon):
-    c = d.contact[i]
-    if c.exclude != 0 or c.efc_address < 0 or c.dim != 3:
-      continue
-    mujoco.mj_contactForce(m, d, i, f6)
-    g1.append(c.geom1)
-    g2.append(c.geom2)
-    fw.append(f6[:3] @ c.frame.reshape(3, 3))
-  if fw:
-    toe_force = _toe_forces(np.array(g1), np.array(g2), np.array(fw),
-                            ids.toe_geoms, xp=np)
-  else:
-    toe_force = np.zeros((4, 3))
+  toe_force = -np.stack([
+      d.sensordata[a:a + 3] for a in toe_contact_addresses(m)
+  ])
   return Readings(
       pos=d.xpos[ids.trunk].copy(),
       rot=rot,

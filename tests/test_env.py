@@ -20,6 +20,7 @@ B = 4
 
 def small_config(task="ascent"):
   c = env_lib.default_config(task)
+  c.backend = "mjx"  # this file tests the MJX env; test_physics the C one
   c.lidar.num_azimuth = 4
   c.lidar.layers_deg = (0.0, 30.0)
   c.episode_length_s = 2.0
@@ -39,10 +40,10 @@ def fns(env):
       "episode": jax.jit(env._reset_episode),  # pylint: disable=protected-access
       "judge": jax.jit(
           lambda info, data: env.outcome(
-              info, env._readings(data), jp.zeros(env.action_size), data  # pylint: disable=protected-access
+              info, env.physics.readings(data), jp.zeros(env.action_size), data  # pylint: disable=protected-access
           )
       ),
-      "readings": jax.jit(env._readings),  # pylint: disable=protected-access
+      "readings": jax.jit(env.physics.readings),
   }
 
 
@@ -52,21 +53,24 @@ def rollout(env, fns):
   state = fns["reset"](jax.random.split(jax.random.PRNGKey(0), B))
   first = state
   key = jax.random.PRNGKey(1)
-  rewards_seen, obs_ok = [], True
+  rewards_seen, obs_ok, diverged, ended = [], True, 0.0, 0.0
   for _ in range(200):
     key, k = jax.random.split(key)
     action = jax.random.uniform(k, (B, env.action_size), minval=-1, maxval=1)
     state = fns["step"](state, action)
     rewards_seen.append(np.asarray(state.reward))
+    diverged += float(np.sum(state.metrics["episode/diverged"]))
+    ended += float(np.sum(state.done))
     obs_ok &= all(
         bool(np.all(np.isfinite(np.asarray(o))))
         for o in jax.tree_util.tree_leaves(state.obs)
     )
-  return first, state, np.array(rewards_seen), obs_ok
+  assert ended > 0  # random actions end episodes: the counts below mean much
+  return first, state, np.array(rewards_seen), obs_ok, diverged
 
 
 def test_shapes_and_dtypes_are_stable(env, rollout):
-  first, last, _, _ = rollout
+  first, last, _, _, _ = rollout
   sizes = env.observation_size
   assert first.obs["state"].shape == (B,) + sizes["state"]
   assert first.obs["privileged_state"].shape == (B,) + sizes["privileged_state"]
@@ -81,9 +85,10 @@ def test_shapes_and_dtypes_are_stable(env, rollout):
 
 
 def test_200_random_steps_no_nan(rollout):
-  _, last, rewards_seen, obs_ok = rollout
+  _, last, rewards_seen, obs_ok, diverged = rollout
   assert obs_ok and np.all(np.isfinite(rewards_seen))
   assert np.all(np.isfinite(np.asarray(last.pipeline_state.qpos)))
+  assert diverged == 0  # no episode ended because the physics blew up
 
 
 def test_paper_reward_terms_by_hand():
@@ -112,7 +117,7 @@ def test_paper_reward_terms_by_hand():
   # Dense terms count per 0.1 s decision: at 50 Hz each gets 0.2.
   total, scaled = rewards.combine(c, terms, rewards.shaping_terms(
       0.0, 0.0, 0.0, jp.zeros(2), jp.zeros(2), jp.zeros((4, 3)),
-      jp.zeros(4, bool), 0.0), 0.02)
+      jp.zeros(4, bool), 0.0, False), 0.02)
   assert float(scaled["lin_vel"]) == pytest.approx(0.2 * float(terms["lin_vel"]))
   assert float(total) == pytest.approx(
       0.2 * sum(float(terms[k]) for k in ("lin_vel", "ang_vel", "base_motion"))
@@ -133,7 +138,7 @@ def far(env, fns):
 
 
 def _kinematics(env, data):
-  return mjx.kinematics(env.mjx_model, data)
+  return mjx.kinematics(env.physics.model, data)
 
 
 def test_fall_goal_and_timeout_terminate(env, fns, far):
@@ -160,7 +165,7 @@ def test_fall_goal_and_timeout_terminate(env, fns, far):
 
 
 def test_timeout_sets_truncation_in_step(env, fns, far, rollout):
-  first, _, _, _ = rollout
+  first, _, _, _, _ = rollout
   info, data = far
   batch = lambda x: jp.broadcast_to(x, (B,) + jp.shape(x))
   info = {**info, "step": jp.int32(env.episode_steps - 1)}
@@ -220,7 +225,7 @@ def test_curriculum_moves_and_scene_follows(env, fns):
         float(p.distance), abs=1e-4
     )
     # ... and the model stepped for this env carries the passenger mass.
-    model = env._model_for(info["mass"])  # pylint: disable=protected-access
+    model = env.physics.model_for(info["mass"])
     assert float(model.body_mass[env.ids.passenger]) == pytest.approx(
         float(p.mass)
     )
@@ -309,3 +314,15 @@ def test_foot_residuals_are_low_passed(env, fns):
   _, updates = jax.jit(unfiltered.control)(
       {**info, "residuals": jp.zeros((4, 3))}, jp.zeros(3), jp.eye(3), action)
   np.testing.assert_allclose(np.asarray(updates["residuals"]), full)
+
+
+def test_mjx_nan_ends_only_that_episode_as_diverged(env, fns, rollout):
+  first, _, _, _, _ = rollout
+  qvel = first.pipeline_state.qvel.at[2, 1].set(jp.nan)
+  state = first.replace(pipeline_state=first.pipeline_state.replace(qvel=qvel))
+  out = fns["step"](state, jp.zeros((B, env.action_size)))
+  diverged = np.asarray(out.metrics["episode/diverged"])
+  assert diverged[2] == 1.0 and np.sum(diverged) == 1.0
+  c = env.config.reward
+  assert float(out.reward[2]) == c.scales.fall * c.fall
+  assert np.all(np.isfinite(np.asarray(out.pipeline_state.qpos)))

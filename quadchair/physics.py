@@ -1,0 +1,465 @@
+"""Physics backends of the stair env: MJX, or C MuJoCo called from JAX.
+
+`StairEnv` composes its step from pure JAX (TG, IK, observation, reward,
+curriculum) and a physics backend with one interface:
+
+  reset(qpos, ctrl, mocap_pos, mass, active) -> data   (kinematics computed)
+  step(data, ctrl, mass, nstep, sense) -> data          (nstep physics steps)
+  readings(data) -> sensors.Readings
+
+`data` is whatever the backend carries in the env State; the env reads only
+`qpos`, `qvel`, `xpos`, `xmat`, `geom_xpos` and `geom_xmat` from it.
+
+`MjxPhysics` is MJX (`mjx.step`): the GPU path, vmapped and jitted with the
+rest of the env.
+
+`MujocoPhysics` steps C MuJoCo: `mujoco.batch.Batch` runs every env of a
+vmapped call on a C thread pool, bit-identical to one `MjData` per env at any
+thread count, and `jax.pure_callback` calls it from inside the jitted,
+vmapped, scanned training step. The env's state stays a pure pytree: the
+float64 physics state rides in it as uint32 bits (exactly; no float32
+rounding between steps), next to float32 copies of the fields the JAX code
+reads. Nothing that MuJoCo does is redone here: stepping, kinematics, the
+toe contact forces (MuJoCo `contact` sensors, net force per toe) and the
+LiDAR rays (`Batch.ray`) all run in C. What the env sees equals what
+`cpu_sim.CpuSim` (the evaluator's simulator) sees after `mj_step`: derived
+fields one substep behind the state, as MuJoCo defines them.
+
+Divergence: MuJoCo's automatic reset on a bad state is disabled
+(mjDSBL_AUTORESET), so a blow-up stays a NaN in that env alone and the env
+ends its episode as "diverged" instead of silently restarting the physics.
+"""
+
+import copy
+import functools
+import os
+import threading
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jp
+import mujoco
+from mujoco import batch as mj_batch
+from mujoco import mjx
+import numpy as np
+
+from quadchair import constants
+from quadchair import scene
+from quadchair import sensors
+
+BACKENDS = ("mjx", "mujoco")
+CHOICES = BACKENDS + ("auto",)  # auto: MJX on an accelerator, else C MuJoCo
+# MjData fields carried between C MuJoCo calls: everything mj_step reads
+# that changes over an episode (ctrl is written before every step).
+STATE_FIELDS = ("time", "qpos", "qvel", "act", "qacc_warmstart", "mocap_pos")
+# Derived MjData fields the env reads after each call.
+OUTPUT_FIELDS = ("xpos", "xmat", "geom_xpos", "geom_xmat", "site_xpos",
+                 "sensordata")
+
+
+class PhysicsError(ValueError):
+  """A backend that cannot run as configured; the message says why."""
+
+
+def check_backend(name: str, nthread: int) -> None:
+  if name not in CHOICES:
+    raise PhysicsError(
+        f"unknown physics backend env.backend={name!r}: use one of"
+        f" {', '.join(CHOICES)}"
+    )
+  if nthread < 0:
+    raise PhysicsError(
+        f"env.mujoco_threads={nthread}: use 0 (all cores) or a positive count"
+    )
+
+
+def resolve(name: str) -> str:
+  """"auto" -> "mjx" where JAX has an accelerator, else "mujoco"."""
+  if name != "auto":
+    return name
+  return "mjx" if jax.default_backend() != "cpu" else "mujoco"
+
+
+def available_cores() -> int:
+  """CPU cores this process may run on (cgroup/affinity aware)."""
+  try:
+    return len(os.sched_getaffinity(0))
+  except AttributeError:  # not Linux
+    return os.cpu_count() or 1
+
+
+def physical_memory() -> int:
+  """Bytes of RAM on this machine."""
+  return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+
+
+def disable_autoreset(model: mujoco.MjModel) -> None:
+  """Keeps a diverged state (NaN) instead of MuJoCo's silent reset."""
+  model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
+
+
+def make(name: str, model: mujoco.MjModel, ids: scene.Ids, lidar_cfg,
+         impl: str = "jax", nthread: int = 0):
+  """The physics backend `name` (see CHOICES) for a scene model."""
+  check_backend(name, nthread)
+  if resolve(name) == "mjx":
+    return MjxPhysics(model, ids, lidar_cfg, impl)
+  return MujocoPhysics(model, ids, lidar_cfg, nthread)
+
+
+# ---------------------------------------------------------------------------
+# MJX
+# ---------------------------------------------------------------------------
+
+
+class MjxPhysics:
+  """MJX: the whole step is JAX, vmapped and jitted with the env."""
+
+  name = "mjx"
+
+  def __init__(self, model: mujoco.MjModel, ids: scene.Ids, lidar_cfg,
+               impl: str = "jax"):
+    # MJX computes no MuJoCo sensors: readings come from `sensors.from_mjx`.
+    m = copy.deepcopy(model)
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+    self.mj_model = model
+    self.model = mjx.put_model(m, impl=impl)
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, 0)
+    mujoco.mj_forward(m, d)
+    self._data0 = mjx.put_data(m, d, impl=impl)
+    self._ids = ids
+    self._lidar = lidar_cfg
+
+  def model_for(self, mass):
+    """The MJX model with the passenger's mass (kg) and inertia scaled."""
+    body_mass, body_inertia = scene.passenger_inertia(
+        self.mj_model, self._ids, mass
+    )
+    return self.model.tree_replace(
+        {"body_mass": body_mass, "body_inertia": body_inertia}
+    )
+
+  def reset(self, qpos, ctrl, mocap_pos, mass, active=None):
+    del mass, active  # kinematics depend on neither
+    d0 = self._data0
+    data = d0.replace(
+        qpos=qpos,
+        qvel=jp.zeros_like(d0.qvel),
+        qacc_warmstart=jp.zeros_like(d0.qacc_warmstart),
+        ctrl=ctrl,
+        mocap_pos=mocap_pos,
+        time=jp.zeros(()),
+    )
+    return mjx.kinematics(self.model, data)
+
+  def step(self, data, ctrl, mass, nstep: int, sense=None):
+    del sense  # readings are computed from the final data when asked
+    model = self.model_for(mass)
+    data = data.replace(ctrl=ctrl)
+
+    def substep(d, _):
+      return mjx.step(model, d), None
+
+    return jax.lax.scan(substep, data, None, length=nstep)[0]
+
+  def readings(self, data) -> sensors.Readings:
+    return sensors.from_mjx(self.model, data, self._ids, self._lidar)
+
+
+# ---------------------------------------------------------------------------
+# C MuJoCo
+# ---------------------------------------------------------------------------
+
+
+class CData(NamedTuple):
+  """One env's C MuJoCo state as it rides in the JAX env State."""
+
+  state: jax.Array  # uint32 (2 * nstate,): float64 bits of STATE_FIELDS
+  qpos: jax.Array  # (nq,) float32, as the JAX code reads them
+  qvel: jax.Array  # (nv,)
+  xpos: jax.Array  # (nbody, 3), one substep behind the state (mj_step)
+  xmat: jax.Array  # (nbody, 3, 3)
+  geom_xpos: jax.Array  # (ngeom, 3)
+  geom_xmat: jax.Array  # (ngeom, 3, 3)
+  toe_force: jax.Array  # (4, 3) N, net contact force on each toe, world
+  lidar: jax.Array  # (R,) m, misses at max range; from the last sensing step
+
+
+def cpu_model(model: mujoco.MjModel) -> mujoco.MjModel:
+  """A copy of a scene model for C MuJoCo training: no divergence reset."""
+  m = copy.deepcopy(model)
+  disable_autoreset(m)
+  return m
+
+
+class _Host:
+  """The numpy side: one `mujoco.batch.Batch` per batch size, serialised."""
+
+  def __init__(self, model: mujoco.MjModel, ids: scene.Ids, lidar_cfg,
+               nthread: int):
+    self.model = model
+    self.ids = ids
+    self.lidar_cfg = lidar_cfg
+    self.nthread = nthread or available_cores()
+    self._batches = {}
+    self._lock = threading.Lock()
+    d = mujoco.MjData(model)
+    self.sizes = {f: np.asarray(getattr(d, f)).size for f in STATE_FIELDS}
+    self.nstate = sum(self.sizes.values())
+    self._mass0 = float(model.body_mass[ids.passenger])
+    self._inertia0 = model.body_inertia[ids.passenger].copy()
+    self._toe_adr = sensors.toe_contact_addresses(model)
+    self._lidar_local = (
+        sensors.lidar_directions(lidar_cfg) if lidar_cfg.enabled else None
+    )
+    self._group = np.array(
+        [int(g == constants.SCENE_GEOM_GROUP) for g in range(6)], np.uint8
+    )
+
+  def _batch(self, n: int) -> mj_batch.Batch:
+    b = self._batches.get(n)
+    if b is None:
+      b = mj_batch.Batch(self.model, nsim=n, nthread=self.nthread)
+      for f in OUTPUT_FIELDS:  # derived fields are copied out once bound
+        b.bind(f)
+      b.reset(keyframe=np.zeros(n, np.int32))
+      b.expand("body_mass")
+      b.expand("body_inertia")
+      self._batches[n] = b
+    return b
+
+  # -- state rows <-> packed float64 bits ----------------------------------
+
+  def _write_state(self, b, ids, packed: np.ndarray):
+    off = 0
+    for f in STATE_FIELDS:
+      size = self.sizes[f]
+      if size:
+        view = b.bind(f)
+        rows = packed[:, off:off + size].reshape((-1,) + view.shape[1:])
+        if ids is None:
+          view[...] = rows
+        else:
+          view[ids] = rows
+      off += size
+
+  def _read_state(self, b, ids) -> np.ndarray:
+    parts = []
+    for f in STATE_FIELDS:
+      if self.sizes[f]:
+        view = b.bind(f)
+        rows = view if ids is None else view[ids]
+        parts.append(np.asarray(rows, np.float64).reshape(len(rows), -1))
+    return np.concatenate(parts, axis=1)
+
+  def _set_masses(self, b, ids, mass: np.ndarray):
+    """Passenger mass and inertia per sim, exactly as CpuSim sets them."""
+    p = self.ids.passenger
+    masses, inertias = b.expand("body_mass"), b.expand("body_inertia")
+    rows = np.arange(b.nsim) if ids is None else ids
+    m = mass.astype(np.float64)
+    changed = masses[rows, p] != m
+    if np.any(changed):
+      r = rows[changed]
+      masses[r, p] = m[changed]
+      inertias[r, p] = self._inertia0[None] * (m[changed] / self._mass0)[:, None]
+
+  # -- outputs ---------------------------------------------------------------
+
+  def _outputs(self, b, ids, sense: bool, lidar_in=None):
+    n = b.nsim if ids is None else len(ids)
+    sel = (lambda a: a) if ids is None else (lambda a: a[ids])
+    f32 = lambda a: np.asarray(a, np.float32)
+    state = self._read_state(b, ids)
+    xmat = sel(b.bind("xmat")).reshape(n, -1, 3, 3)
+    sd = sel(b.bind("sensordata"))
+    toe = np.stack([-sd[:, a:a + 3] for a in self._toe_adr], axis=1)
+    if sense and self._lidar_local is not None:
+      lidar = self._cast(b, ids, xmat)
+    elif lidar_in is not None:
+      lidar = lidar_in
+    else:
+      lidar = np.zeros((n, sensors.num_rays(self.lidar_cfg)), np.float32)
+    return (
+        np.ascontiguousarray(state).view(np.uint32),
+        f32(state[:, self._offset("qpos"):self._offset("qpos") + self.sizes["qpos"]]),
+        f32(state[:, self._offset("qvel"):self._offset("qvel") + self.sizes["qvel"]]),
+        f32(sel(b.bind("xpos"))),
+        f32(xmat),
+        f32(sel(b.bind("geom_xpos"))),
+        f32(sel(b.bind("geom_xmat"))).reshape(n, -1, 3, 3),
+        f32(toe),
+        f32(lidar),
+    )
+
+  def _offset(self, field: str) -> int:
+    off = 0
+    for f in STATE_FIELDS:
+      if f == field:
+        return off
+      off += self.sizes[f]
+    raise KeyError(field)
+
+  def _cast(self, b, ids, xmat) -> np.ndarray:
+    """LiDAR distances from the trunk pose of the last substep, as CpuSim."""
+    c = self.lidar_cfg
+    trunk_rot = xmat[:, self.ids.trunk]  # (n, 3, 3)
+    sites = b.bind("site_xpos")
+    origins = (sites if ids is None else sites[ids])[:, list(self.ids.lidar_sites)]
+    dirs = np.einsum("nij,srj->nsri", trunk_rot, self._lidar_local)
+    pnt = np.broadcast_to(origins[:, :, None, :], dirs.shape)
+    n, s, r, _ = dirs.shape
+    dist, _ = b.ray(pnt.reshape(n, s * r, 3), dirs.reshape(n, s * r, 3),
+                    geomgroup=self._group, flg_static=True, bodyexclude=-1,
+                    ids=ids)
+    return np.where((dist < 0) | (dist > c.max_range), c.max_range, dist)
+
+  # -- calls -----------------------------------------------------------------
+
+  def reset(self, qpos, ctrl, mocap_pos, mass, active):
+    """Keyframe reset, then qpos / ctrl / mocap, then mj_forward, for the
+    envs where `active`; the other rows of the result are zeros."""
+    n = qpos.shape[0]
+    out_zero = self._zeros(n)
+    ids = np.flatnonzero(np.asarray(active)).astype(np.int32)
+    if ids.size == 0:
+      return out_zero
+    with self._lock:
+      b = self._batch(n)
+      self._set_masses(b, ids, np.asarray(mass)[ids])
+      b.reset(ids=ids, keyframe=np.zeros(len(ids), np.int32),
+              stage=mujoco.mjtStage.mjSTAGE_NONE)
+      b.bind("qpos")[ids] = np.asarray(qpos, np.float64)[ids]
+      b.bind("qvel")[ids] = 0.0
+      b.bind("ctrl")[ids] = np.asarray(ctrl, np.float64)[ids]
+      b.bind("mocap_pos")[ids] = np.asarray(mocap_pos, np.float64)[ids]
+      b.forward(ids=ids)
+      values = self._outputs(b, ids, sense=True)
+    for full, part in zip(out_zero, values):
+      full[ids] = part
+    return out_zero
+
+  def step(self, state, ctrl, mass, sense, lidar, nstep: int):
+    n = ctrl.shape[0]
+    packed = np.ascontiguousarray(state).view(np.float64)
+    sense = bool(np.any(sense))
+    with self._lock:
+      b = self._batch(n)
+      self._write_state(b, None, packed)
+      b.bind("ctrl")[...] = np.asarray(ctrl, np.float64)
+      self._set_masses(b, None, np.asarray(mass))
+      b.step(nstep=nstep)
+      return self._outputs(b, None, sense, lidar_in=np.asarray(lidar))
+
+  def _zeros(self, n: int):
+    m = self.model
+    return (
+        np.zeros((n, 2 * self.nstate), np.uint32),
+        np.zeros((n, m.nq), np.float32),
+        np.zeros((n, m.nv), np.float32),
+        np.zeros((n, m.nbody, 3), np.float32),
+        np.zeros((n, m.nbody, 3, 3), np.float32),
+        np.zeros((n, m.ngeom, 3), np.float32),
+        np.zeros((n, m.ngeom, 3, 3), np.float32),
+        np.zeros((n, 4, 3), np.float32),
+        np.zeros((n, sensors.num_rays(self.lidar_cfg)), np.float32),
+    )
+
+
+def _flat_call(fn, per_env_ndim, args, out_ndim):
+  """Runs `fn` on args flattened to one leading batch axis (vmap's
+  broadcast_all may add several, or none for an unbatched call)."""
+  lead = args[0].shape[: args[0].ndim - per_env_ndim[0]]
+  n = int(np.prod(lead)) if lead else 1
+  flat = [
+      np.asarray(a).reshape((n,) + np.shape(a)[np.ndim(a) - k:])
+      for a, k in zip(args, per_env_ndim)
+  ]
+  outs = fn(*flat)
+  return tuple(
+      o.reshape(lead + o.shape[1:]) for o, k in zip(outs, out_ndim)
+  )
+
+
+class MujocoPhysics:
+  """C MuJoCo through `mujoco.batch`, called from JAX (see module doc)."""
+
+  name = "mujoco"
+
+  def __init__(self, model: mujoco.MjModel, ids: scene.Ids, lidar_cfg,
+               nthread: int = 0):
+    self.mj_model = cpu_model(model)
+    self._ids = ids
+    self._host = _Host(self.mj_model, ids, lidar_cfg, nthread)
+    m = self.mj_model
+    f32 = jp.float32
+    self._shapes = CData(
+        state=jax.ShapeDtypeStruct((2 * self._host.nstate,), jp.uint32),
+        qpos=jax.ShapeDtypeStruct((m.nq,), f32),
+        qvel=jax.ShapeDtypeStruct((m.nv,), f32),
+        xpos=jax.ShapeDtypeStruct((m.nbody, 3), f32),
+        xmat=jax.ShapeDtypeStruct((m.nbody, 3, 3), f32),
+        geom_xpos=jax.ShapeDtypeStruct((m.ngeom, 3), f32),
+        geom_xmat=jax.ShapeDtypeStruct((m.ngeom, 3, 3), f32),
+        toe_force=jax.ShapeDtypeStruct((4, 3), f32),
+        lidar=jax.ShapeDtypeStruct((sensors.num_rays(lidar_cfg),), f32),
+    )
+    self._out_ndim = tuple(len(s.shape) for s in self._shapes)
+
+  @property
+  def nthread(self) -> int:
+    return self._host.nthread
+
+  def bytes_per_env(self) -> int:
+    """RAM one env costs on the C side plus its JAX copies (estimate: the
+    state row, the bound outputs, per-env model fields, and the CData a
+    jitted step keeps a few copies of)."""
+    m = self.mj_model
+    row = mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_INTEGRATION)
+    outputs = 12 * (m.nbody + m.ngeom) + 3 * m.nsite + m.nsensordata
+    model_fields = 4 * m.nbody
+    c_side = 8 * (row + outputs + model_fields)
+    jax_side = 4 * sum(int(np.prod(s.shape)) for s in self._shapes)
+    return c_side + 4 * jax_side
+
+  def _call(self, host_fn, per_env_ndim, *args):
+    def fn(*arrays):
+      outs = _flat_call(host_fn, per_env_ndim, arrays, self._out_ndim)
+      return CData(*outs)
+
+    return jax.pure_callback(fn, self._shapes, *args,
+                             vmap_method="broadcast_all")
+
+  def reset(self, qpos, ctrl, mocap_pos, mass, active=None):
+    active = jp.ones((), bool) if active is None else active
+    return self._call(
+        self._host.reset, (1, 1, 2, 0, 0),
+        qpos, ctrl, mocap_pos, jp.asarray(mass, jp.float32),
+        jp.asarray(active, bool),
+    )
+
+  def step(self, data: CData, ctrl, mass, nstep: int, sense=None):
+    sense = jp.zeros((), bool) if sense is None else sense
+    host = functools.partial(self._host.step, nstep=nstep)
+    return self._call(
+        host, (1, 1, 0, 0, 1),
+        data.state, jp.asarray(ctrl, jp.float32),
+        jp.asarray(mass, jp.float32), jp.asarray(sense, bool), data.lidar,
+    )
+
+  def readings(self, data: CData) -> sensors.Readings:
+    ids = self._ids
+    return sensors.Readings(
+        pos=data.xpos[ids.trunk],
+        rot=data.xmat[ids.trunk],
+        lin_vel=data.qvel[0:3],
+        ang_vel_body=data.qvel[3:6],
+        joint_pos=data.qpos[jp.asarray(ids.walk_qpos)],
+        joint_vel=data.qvel[jp.asarray(ids.walk_dof)],
+        toe_force=data.toe_force,
+        toe_pos=data.xpos[jp.asarray(ids.toe_bodies)],
+        seat_rot=data.xmat[ids.seat_body],
+        lidar=data.lidar,
+        chair_pos=data.qpos[jp.asarray(ids.chair_qpos)],
+    )
