@@ -1,10 +1,11 @@
 """Orbax checkpoints of a whole training run, and policies for inference.
 
-A checkpoint (workdir/checkpoints/<env_steps>/) holds three items:
+A checkpoint (workdir/checkpoints/<env_steps>/) holds these items:
   state   the TrainState (parameters, optimiser, normaliser, iteration), the
-          environments' State (MJX data, TG phases, curriculum levels...) and
-          the per-device random keys: everything `--resume` needs to continue
-          exactly where the run stopped;
+          per-device random keys and the envs' curriculum states;
+  env     (unless train.checkpoint_env is off) the environments' State
+          (physics data, TG phases...): with it `--resume` continues exactly
+          where the run stopped, without it on fresh envs;
   policy  (normaliser, policy, value) parameters, enough for inference;
   meta    JSON: env steps, observation and action sizes, device count and the
           full config.
@@ -39,7 +40,7 @@ def manager(directory: pathlib.Path, keep: int = 3) -> ocp.CheckpointManager:
       options=ocp.CheckpointManagerOptions(
           max_to_keep=keep, create=True, enable_async_checkpointing=False
       ),
-      item_names=("state", "policy", "meta"),
+      item_names=("state", "env", "policy", "meta"),
   )
 
 
@@ -55,18 +56,18 @@ def _unflat(flat: dict, template):
   return jax.tree_util.tree_unflatten(treedef, out)
 
 
-def save(mngr: ocp.CheckpointManager, step: int, state, policy, meta: dict):
+def save(mngr: ocp.CheckpointManager, step: int, state, policy, meta: dict,
+         env=None):
   """Writes one checkpoint synchronously (orbax commits it atomically)."""
   meta = {**meta, "format": FORMAT, "env_steps": int(step)}
-  mngr.save(
-      int(step),
-      args=ocp.args.Composite(
-          state=ocp.args.StandardSave(_flat(state)),
-          policy=ocp.args.StandardSave(_to_numpy(policy)),
-          meta=ocp.args.JsonSave(meta),
-      ),
-      force=True,
+  items = dict(
+      state=ocp.args.StandardSave(_flat(state)),
+      policy=ocp.args.StandardSave(_to_numpy(policy)),
+      meta=ocp.args.JsonSave(meta),
   )
+  if env is not None:
+    items["env"] = ocp.args.StandardSave(_flat(env))
+  mngr.save(int(step), args=ocp.args.Composite(**items), force=True)
   mngr.wait_until_finished()
 
 
@@ -74,8 +75,10 @@ def latest_step(mngr: ocp.CheckpointManager) -> int | None:
   return mngr.latest_step()
 
 
-def restore_state(mngr: ocp.CheckpointManager, step: int, template):
-  """Restores the `state` item into the structure of `template`."""
+def restore_state(mngr: ocp.CheckpointManager, step: int, template,
+                  item: str = "state"):
+  """Restores the `state` (or `env`) item into the structure of
+  `template`."""
   target = _flat(
       jax.tree_util.tree_map(
           lambda x: np.zeros(np.shape(x), np.asarray(x).dtype), template
@@ -84,9 +87,10 @@ def restore_state(mngr: ocp.CheckpointManager, step: int, template):
   try:
     out = mngr.restore(
         step,
-        args=ocp.args.Composite(state=ocp.args.StandardRestore(target)),
+        args=ocp.args.Composite(**{item: ocp.args.StandardRestore(target)}),
     )
-    missing = set(target) - set(out.state)
+    restored = out[item]
+    missing = set(target) - set(restored)
     if missing:
       raise KeyError(f"{len(missing)} arrays missing")
   except Exception as e:  # orbax raises many types for damaged files
@@ -95,7 +99,7 @@ def restore_state(mngr: ocp.CheckpointManager, step: int, template):
         f" ({type(e).__name__}: {str(e).splitlines()[0][:200]}); start a new"
         " --workdir or remove that step"
     ) from None
-  return _unflat(out.state, template)
+  return _unflat(restored, template)
 
 
 def read_meta(mngr: ocp.CheckpointManager, step: int) -> dict:

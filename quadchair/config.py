@@ -36,6 +36,18 @@ def base_config(task: str = "ascent") -> ml_collections.ConfigDict:
   c.train.keep_checkpoints = 3
   c.train.log_every_iterations = 1
   c.train.tensorboard = True
+  # Checkpoints hold the envs' physics state (an exact resume on the same
+  # backend and env count); False keeps them small (policy, optimiser,
+  # curriculum levels: what a device call brings back), and a resume then
+  # restarts the envs at their saved levels.
+  c.train.checkpoint_env = True
+  # The PPO layout a run uses instead of the preset's when it trains on a
+  # CPU (C MuJoCo physics): a GPU preset's 8192 envs would not fit the
+  # cores. 0 keeps the preset's value; a --config.ppo.* flag always wins.
+  c.cpu = ml_collections.ConfigDict()
+  c.cpu.num_envs = 256
+  c.cpu.batch_size = 256
+  c.cpu.num_minibatches = 8
   return c
 
 

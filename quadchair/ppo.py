@@ -46,9 +46,13 @@ def default_config() -> ml_collections.ConfigDict:
   c.learning_rate = 3e-4
   c.entropy_cost = 1e-3
   c.clipping_epsilon = 0.2
-  c.max_grad_norm = 1.0
+  c.max_grad_norm = 1.0  # per network: policy and value are clipped apart
   c.reward_scaling = 1e-2
   c.normalize_observations = True
+  # |normalised observation| cap; 0 = none. brax's running statistics never
+  # clip, and a feature that was constant for a long time (the riser during
+  # the curriculum's flat phase) would otherwise enter at ~1e3 std.
+  c.obs_clip = 0.0
   # Initial std of the Gaussian policy (actions are clipped to [-1, 1]).
   # brax's tanh-normal starts at softplus(0) = 0.69 before the tanh, which
   # kicks the 121 kg robot over within 0.3 s through 0.1 m foot residuals;
@@ -110,11 +114,11 @@ class Run(NamedTuple):
 
 
 def make_networks(c, observation_size, action_size):
-  normalize = (
-      running_statistics.normalize
-      if c.normalize_observations
-      else types.identity_observation_preprocessor
-  )
+  normalize = types.identity_observation_preprocessor
+  if c.normalize_observations:
+    normalize = running_statistics.normalize
+    if c.get("obs_clip", 0.0):  # absent in configs saved before it existed
+      normalize = functools.partial(normalize, max_abs_value=c.obs_clip)
   return ppo_networks.make_ppo_networks(
       observation_size,
       action_size,
@@ -126,6 +130,26 @@ def make_networks(c, observation_size, action_size):
       distribution_type="normal",
       noise_std_type="log",
       init_noise_std=c.init_noise_std,
+  )
+
+
+def make_optimizer(c):
+  """Adam on both networks, each gradient clipped on its own, so a large
+  value-loss gradient (value errors are ~100x the policy's) never shrinks
+  the policy's step."""
+
+  def clipped_adam():
+    return optax.chain(optax.clip_by_global_norm(c.max_grad_norm),
+                       optax.adam(learning_rate=c.learning_rate))
+
+  def labels(params):
+    return ppo_losses.PPONetworkParams(
+        policy=jax.tree_util.tree_map(lambda _: "policy", params.policy),
+        value=jax.tree_util.tree_map(lambda _: "value", params.value),
+    )
+
+  return optax.multi_transform(
+      {"policy": clipped_adam(), "value": clipped_adam()}, labels
   )
 
 
@@ -150,10 +174,7 @@ class Trainer:
     self.observation_size = env.observation_size
     self.networks = make_networks(c, self.observation_size, env.action_size)
     self.make_policy = make_inference_fn(self.networks)
-    self.optimizer = optax.chain(
-        optax.clip_by_global_norm(c.max_grad_norm),
-        optax.adam(learning_rate=c.learning_rate),
-    )
+    self.optimizer = make_optimizer(c)
     loss_fn = functools.partial(
         ppo_losses.compute_ppo_loss,
         ppo_network=self.networks,
@@ -172,6 +193,7 @@ class Trainer:
         donate_argnums=(0, 1),
     )
     self._reset = jax.pmap(jax.vmap(env.reset), devices=devices)
+    self._reset_at = jax.pmap(jax.vmap(env.reset_at), devices=devices)
 
   @property
   def steps_per_iteration(self) -> int:
@@ -179,8 +201,12 @@ class Trainer:
 
   # ---------------------------------------------------------------- init --
 
-  def init(self, seed: int) -> Run:
-    """A fresh run: networks, optimiser, normaliser and reset envs."""
+  def init(self, seed: int, levels=None) -> Run:
+    """A fresh run: networks, optimiser, normaliser and reset envs.
+
+    `levels`: a curriculum.State per env ([devices, envs per device]) to
+    start the envs at, e.g. a resumed run's; None draws them afresh.
+    """
     key = jax.random.PRNGKey(seed)
     key_policy, key_value, key_env, key_run = jax.random.split(key, 4)
     params = ppo_losses.PPONetworkParams(
@@ -202,7 +228,10 @@ class Trainer:
     env_keys = jax.random.split(key_env, self.config.num_envs).reshape(
         n, self.envs_per_device, -1
     )
-    env_state = self._reset(env_keys)
+    if levels is None:
+      env_state = self._reset(env_keys)
+    else:
+      env_state = self._reset_at(env_keys, levels)
     run = Run(
         train=self.replicate(train),
         env=self.shard(list(_split(env_state, n))),

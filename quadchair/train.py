@@ -37,10 +37,11 @@ from quadchair import scene  # pylint: disable=wrong-import-position
 from quadchair import stairs  # pylint: disable=wrong-import-position
 
 # Keys that may differ between a checkpoint's config and a resumed run.
-RESUMABLE_CHANGES = ("ppo.num_timesteps", "train.")
-# Rough CPU throughput of the full env (env steps/s on 2 cores) for the
-# start-up estimate; the measured rate replaces it after one iteration.
-CPU_STEPS_PER_S = 300.0
+RESUMABLE_CHANGES = ("ppo.num_timesteps", "train.", "env.mujoco_threads",
+                     "ppo.batch_size", "ppo.num_minibatches", "cpu.")
+# Keys whose change resumes the policy on fresh envs (another backend,
+# another env count: the saved env state does not fit).
+FRESH_ENV_CHANGES = ("env.backend", "ppo.num_envs", "ppo.max_devices")
 
 
 class Stop:
@@ -122,23 +123,68 @@ class Logger:
       self._tb.close()
 
 
-def _banner(cfg, trainer, on_cpu: bool):
-  steps = cfg.ppo.num_timesteps
+def resolve_hardware(cfg, platform: str, explicit: set[str]):
+  """The config this machine runs: a concrete physics backend and, on a
+  CPU, the preset's CPU layout (`cfg.cpu`) for the PPO fields the command
+  line did not set. Returns (config, the PPO fields changed)."""
+  from quadchair import physics  # pylint: disable=import-outside-toplevel
+
+  cfg = config_lib.apply_overrides(cfg, [])  # a copy
+  cfg.env.backend = physics.resolve(cfg.env.backend)
+  changed = []
+  if platform == "cpu":
+    for key, value in cfg.cpu.items():
+      if value and f"ppo.{key}" not in explicit and cfg.ppo[key] != value:
+        cfg.ppo[key] = value
+        changed.append(f"ppo.{key}={value}")
+  return cfg, changed
+
+
+def _banner(cfg, trainer, env, layout_changes):
   devices = trainer.devices
-  print(f"quadchair.train: {cfg.name}, {steps:,} env steps,"
-        f" {cfg.ppo.num_envs} envs on {len(devices)} x"
-        f" {devices[0].platform.upper()} ({devices[0].device_kind})",
+  where = f"{len(devices)} x {devices[0].platform.upper()}"
+  where += f" ({devices[0].device_kind})"
+  physics = env.physics
+  sim = ("MJX" if physics.name == "mjx" else
+         f"C MuJoCo on {physics.nthread} threads")
+  print(f"quadchair.train: {cfg.name}, {cfg.ppo.num_timesteps:,} env steps,"
+        f" {cfg.ppo.num_envs} envs, physics {sim} (env.backend="
+        f"{physics.name}), on {where}", flush=True)
+  if layout_changes:
+    print("no GPU: using the preset's CPU layout " + ", ".join(layout_changes)
+          + " (set any of them with --config.ppo.KEY=VALUE)", flush=True)
+  print("compiling the training step (a few minutes the first time)...",
         flush=True)
-  if on_cpu and steps > 2_000_000:
-    hours = steps / CPU_STEPS_PER_S / 3600
-    print(
-        f"WARNING: no GPU found. The '{cfg.name}' preset needs {steps:,} env"
-        f" steps, roughly {hours:.0f} h on this CPU (about"
-        f" {CPU_STEPS_PER_S:.0f} env steps/s). Use a GPU, or "
-        + ("lower --config.ppo.num_timesteps." if cfg.name == "smoke" else
-           "try `--config=smoke`, which trains on 2 CPU cores in minutes."),
-        file=sys.stderr, flush=True,
+
+
+def _check_memory(cfg, env) -> None:
+  """One line instead of an out-of-memory crash when a C MuJoCo batch and
+  its PPO rollouts cannot fit this machine's RAM (estimate)."""
+  from quadchair import physics  # pylint: disable=import-outside-toplevel
+  from quadchair import ppo  # pylint: disable=import-outside-toplevel
+
+  if env.physics.name != "mujoco":
+    return
+  obs = sum(int(np.prod(s)) for s in env.observation_size.values())
+  per_transition = 4 * (2 * obs + 4 * env.action_size + 8)  # float32
+  need = (cfg.ppo.num_envs * env.physics.bytes_per_env()
+          + ppo.steps_per_iteration(cfg.ppo) * per_transition)
+  have = physics.physical_memory()
+  if need > 0.8 * have:
+    fit = int(cfg.ppo.num_envs * 0.8 * have / need)
+    raise config_lib.ConfigError(
+        f"ppo.num_envs={cfg.ppo.num_envs} with batch {cfg.ppo.batch_size} x"
+        f" {cfg.ppo.num_minibatches} needs about {need / 2**30:.1f} GiB on the"
+        f" C MuJoCo backend, this machine has {have / 2**30:.1f} GiB: use at"
+        f" most ~{fit} envs (and a batch to match)"
     )
+
+
+def _eta_line(steps_done, total, sps) -> str:
+  left = max(total - steps_done, 0) / max(sps, 1e-9)
+  if left > 3600:
+    return f"{left / 3600:.1f} h"
+  return f"{left / 60:.0f} min" if left > 60 else f"{left:.0f} s"
 
 
 def run(argv=None):
@@ -155,115 +201,175 @@ def main(argv) -> int:
   args, overrides = parse_args(argv)
   cfg = config_lib.apply_overrides(config_lib.load_preset(args.config),
                                    overrides)
+  platform = jax.local_devices()[0].platform
+  cfg, layout_changes = resolve_hardware(cfg, platform,
+                                         {k for k, _ in overrides})
   workdir = (args.workdir or pathlib.Path("runs") / cfg.name).absolute()
   n_dev = len(jax.local_devices())
   if cfg.ppo.max_devices:
     n_dev = min(n_dev, cfg.ppo.max_devices)
   config_lib.validate(cfg, n_dev)
-
-  ckpt_dir = workdir / "checkpoints"
-  has_ckpt = ckpt_dir.is_dir() and any(ckpt_dir.iterdir())
-  if has_ckpt and not args.resume:
-    raise config_lib.ConfigError(
-        f"{workdir} already holds checkpoints: add --resume to continue, or"
-        " pick a new --workdir"
-    )
-  if args.resume and not has_ckpt:
-    raise checkpoint.CheckpointError(
-        f"--resume: no checkpoint in {ckpt_dir}; drop --resume to start"
-    )
-  workdir.mkdir(parents=True, exist_ok=True)
-  mngr = checkpoint.manager(ckpt_dir, cfg.train.keep_checkpoints)
-
-  meta, resume_step = None, None
-  if args.resume:
-    resume_step = mngr.latest_step()
-    if resume_step is None:
-      raise checkpoint.CheckpointError(
-          f"--resume: {ckpt_dir} holds no finished checkpoint (only partial"
-          " ones); start a new --workdir"
-      )
-    meta = checkpoint.read_meta(mngr, resume_step)
-    changed = [
-        (k, a, b) for k, a, b in _diff(meta["config"], cfg.to_dict())
-        if not k.startswith(RESUMABLE_CHANGES)
-    ]
-    if changed:
-      k, a, b = changed[0]
-      raise checkpoint.CheckpointError(
-          f"--resume: config differs from the checkpoint's at {k} ({a!r} in"
-          f" the checkpoint, {b!r} now); resume with the same preset and"
-          " overrides"
-      )
-    if meta["device_count"] != n_dev:
-      raise checkpoint.CheckpointError(
-          f"--resume: checkpoint was written on {meta['device_count']}"
-          f" devices, this machine has {n_dev}; resume with the same count"
-          " (ppo.max_devices)"
-      )
+  mngr, resume_step, meta = _open_workdir(workdir, cfg, args.resume)
 
   # Heavy imports and model compilation only after the cheap checks.
   from quadchair import env as env_lib  # pylint: disable=import-outside-toplevel
   from quadchair import ppo  # pylint: disable=import-outside-toplevel
 
   env = env_lib.StairEnv(cfg.env)
+  _check_memory(cfg, env)
   trainer = ppo.Trainer(env, cfg.ppo)
-  on_cpu = trainer.devices[0].platform == "cpu"
-  _banner(cfg, trainer, on_cpu)
-
+  _banner(cfg, trainer, env, layout_changes)
   obs_size = {k: list(v) for k, v in env.observation_size.items()}
+  if meta is not None and (meta["observation_size"] != obs_size
+                           or meta["action_size"] != env.action_size):
+    raise checkpoint.CheckpointError(
+        f"--resume: checkpoint has observation sizes"
+        f" {meta['observation_size']} / action size {meta['action_size']},"
+        f" the env now has {obs_size} / {env.action_size}"
+    )
   base_meta = {
       "config": cfg.to_dict(),
       "observation_size": obs_size,
       "action_size": env.action_size,
       "device_count": n_dev,
       "task": cfg.env.task,
+      "state_layout": LAYOUT,
   }
-  if meta is not None:
-    if meta["observation_size"] != obs_size or (
-        meta["action_size"] != env.action_size
-    ):
-      raise checkpoint.CheckpointError(
-          f"--resume: checkpoint has observation sizes"
-          f" {meta['observation_size']} / action size {meta['action_size']},"
-          f" the env now has {obs_size} / {env.action_size}"
-      )
 
   t0 = time.monotonic()
-  run_state = trainer.init(cfg.ppo.seed)
-  if resume_step is not None:
-    template = {
-        "train": ppo.unreplicate(run_state.train),
-        "env": run_state.env,
-        "key": run_state.key,
-    }
-    saved = checkpoint.restore_state(mngr, resume_step, template)
-    run_state = ppo.strong(ppo.Run(
-        train=trainer.replicate(saved["train"]),
-        env=trainer.shard(list(_split(saved["env"], n_dev))),
+  if resume_step is None:
+    run_state = trainer.init(cfg.ppo.seed)
+  else:
+    run_state = _restore(trainer, mngr, resume_step, meta, cfg, n_dev)
+    print(f"resumed {workdir} at {resume_step:,} env steps", flush=True)
+  (workdir / "config.json").write_text(json.dumps(cfg.to_dict(), indent=1))
+
+  def save(state, step):
+    policy = ppo.policy_params(ppo.unreplicate(state.train))
+    env_state = state.env if cfg.train.checkpoint_env else None
+    checkpoint.save(mngr, step, _to_save(state), policy,
+                    {**base_meta, "has_env_state": env_state is not None},
+                    env=env_state)
+
+  result = _train(trainer, run_state, cfg, workdir, save, t0,
+                  progress=not args.no_progress)
+  _finish(cfg, workdir, result, t0)
+  return 0
+
+
+def _open_workdir(workdir: pathlib.Path, cfg, resume: bool):
+  """The checkpoint manager, and the step and meta to resume (or None)."""
+  ckpt_dir = workdir / "checkpoints"
+  has_ckpt = ckpt_dir.is_dir() and any(ckpt_dir.iterdir())
+  if has_ckpt and not resume:
+    raise config_lib.ConfigError(
+        f"{workdir} already holds checkpoints: add --resume to continue, or"
+        " pick a new --workdir"
+    )
+  if resume and not has_ckpt:
+    raise checkpoint.CheckpointError(
+        f"--resume: no checkpoint in {ckpt_dir}; drop --resume to start"
+    )
+  workdir.mkdir(parents=True, exist_ok=True)
+  mngr = checkpoint.manager(ckpt_dir, cfg.train.keep_checkpoints)
+  if not resume:
+    return mngr, None, None
+  step = mngr.latest_step()
+  if step is None:
+    raise checkpoint.CheckpointError(
+        f"--resume: {ckpt_dir} holds no finished checkpoint (only partial"
+        " ones); start a new --workdir"
+    )
+  meta = checkpoint.read_meta(mngr, step)
+  changed = [
+      (k, a, b) for k, a, b in _diff(meta["config"], cfg.to_dict())
+      if not k.startswith(RESUMABLE_CHANGES + FRESH_ENV_CHANGES)
+  ]
+  if changed:
+    k, a, b = changed[0]
+    raise checkpoint.CheckpointError(
+        f"--resume: config differs from the checkpoint's at {k} ({a!r} in"
+        f" the checkpoint, {b!r} now); resume with the same preset and"
+        " overrides"
+    )
+  return mngr, step, meta
+
+
+LAYOUT = "state=curriculum,key,train;env"  # meta["state_layout"] now
+
+def _curriculum_of(env_state):
+  from quadchair import curriculum  # pylint: disable=import-outside-toplevel
+
+  info = env_state.info
+  return curriculum.State(info["level"], info["history"], info["count"])
+
+
+def _to_save(run_state) -> dict:
+  from quadchair import ppo  # pylint: disable=import-outside-toplevel
+
+  return {
+      "train": ppo.unreplicate(run_state.train),
+      "key": run_state.key,
+      "curriculum": _curriculum_of(run_state.env),
+  }
+
+
+def _restore(trainer, mngr, step: int, meta: dict, cfg, n_dev: int):
+  """The run state saved at `step`: exactly, when the checkpoint holds the
+  env state of the same backend, env count and devices; else its policy,
+  optimiser, normaliser and iteration on fresh envs (at the saved
+  curriculum levels when the env count is the same)."""
+  from quadchair import ppo  # pylint: disable=import-outside-toplevel
+
+  fresh = trainer.init(cfg.ppo.seed)
+  if meta.get("state_layout") != LAYOUT:
+    raise checkpoint.CheckpointError(
+        "--resume: this checkpoint was written by an older quadchair"
+        f" (state layout {meta.get('state_layout')!r}); start a new --workdir"
+    )
+  saved_cfg = meta["config"]
+  d_saved = meta["device_count"]
+  same_envs = (saved_cfg["ppo"]["num_envs"] == cfg.ppo.num_envs
+               and d_saved == n_dev)
+  exact = (meta.get("has_env_state") and same_envs
+           and saved_cfg["env"].get("backend") == cfg.env.backend)
+  per_dev = saved_cfg["ppo"]["num_envs"] // d_saved
+  like = lambda x, shape: np.zeros(shape, np.asarray(x).dtype)
+  saved = checkpoint.restore_state(mngr, step, {
+      "train": ppo.unreplicate(fresh.train),
+      "key": like(fresh.key, (d_saved,) + fresh.key.shape[1:]),
+      "curriculum": jax.tree_util.tree_map(
+          lambda x: like(x, (d_saved, per_dev)), _curriculum_of(fresh.env)),
+  })
+  train = trainer.replicate(saved["train"])
+  if exact:
+    env_state = checkpoint.restore_state(mngr, step, fresh.env, item="env")
+    return ppo.strong(ppo.Run(
+        train=train,
+        env=trainer.shard(list(_split(env_state, n_dev))),
         key=trainer.shard(list(saved["key"])),
     ))
-    print(f"resumed {workdir} at {resume_step:,} env steps", flush=True)
+  levels = saved["curriculum"] if same_envs else None
+  restarted = trainer.init(cfg.ppo.seed + int(step), levels=levels)
+  print("resuming the policy on fresh envs (the checkpoint holds no env"
+        " state for this backend / env count / device count);"
+        + (" curriculum levels kept" if levels is not None else
+           " curriculum levels start afresh"), flush=True)
+  return ppo.strong(restarted._replace(train=train))
+
+
+def _train(trainer, run_state, cfg, workdir, save, t0, progress: bool):
+  """PPO iterations until num_timesteps or a stop signal; checkpoints."""
+  from quadchair import ppo  # pylint: disable=import-outside-toplevel
 
   per_iter = trainer.steps_per_iteration
   steps = int(np.asarray(run_state.train.iteration)[0]) * per_iter
   total = cfg.ppo.num_timesteps
   logger = Logger(workdir, cfg.train.tensorboard)
-  (workdir / "config.json").write_text(json.dumps(cfg.to_dict(), indent=1))
-
-  def save(step):
-    state = {
-        "train": ppo.unreplicate(run_state.train),
-        "env": run_state.env,
-        "key": run_state.key,
-    }
-    policy = ppo.policy_params(ppo.unreplicate(run_state.train))
-    checkpoint.save(mngr, step, state, policy, base_meta)
-
   stop = Stop()
   old = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)}
   bar = tqdm.tqdm(total=total, initial=steps, unit="step", unit_scale=True,
-                  disable=args.no_progress, dynamic_ncols=True)
+                  disable=not progress, dynamic_ncols=True)
   last_ckpt = steps
   recent_success = []
   compile_s = None
@@ -278,14 +384,16 @@ def main(argv) -> int:
       metrics = trainer.summarize(sums, losses)
       dt = time.monotonic() - t
       steps += per_iter
+      sps = per_iter / dt
       if compile_s is None:
         compile_s = time.monotonic() - t0
-        if on_cpu and total > 2_000_000:
-          print(f"measured: first iteration (with compilation) took"
-                f" {compile_s:.0f} s", file=sys.stderr, flush=True)
+        print(f"compiled and ran the first iteration in {compile_s:.0f} s",
+              flush=True)
       else:
         t_train += dt
-      sps = per_iter / dt
+        if t_train == dt:  # the first iteration without compilation
+          print(f"measured {sps:,.0f} env steps/s: {total - steps:,} steps"
+                f" to go, about {_eta_line(steps, total, sps)}", flush=True)
       metrics.update({
           "time/sps": sps,
           "time/wall": time.monotonic() - t0,
@@ -304,33 +412,41 @@ def main(argv) -> int:
           refresh=False,
       )
       if steps - last_ckpt >= cfg.train.checkpoint_every_steps:
-        save(steps)
+        save(run_state, steps)
         last_ckpt = steps
     if steps != last_ckpt:
-      save(steps)
+      save(run_state, steps)
   finally:
     bar.close()
     logger.close()
     for s, h in old.items():
       signal.signal(s, h)
-
   final = float(np.mean(recent_success)) if recent_success else math.nan
-  summary = {
-      "preset": cfg.name,
+  return {
       "env_steps": steps,
-      "checkpoint": str(ckpt_dir / str(steps)),
       "final_training_success": final,
       "compile_s": compile_s,
       "train_s": t_train,
       "stopped_early": stop.requested and steps < total,
   }
+
+
+def _finish(cfg, workdir: pathlib.Path, result: dict, t0: float):
+  steps = result["env_steps"]
+  summary = {
+      "preset": cfg.name,
+      "env_steps": steps,
+      "checkpoint": str(workdir / "checkpoints" / str(steps)),
+      **{k: v for k, v in result.items() if k != "env_steps"},
+  }
   (workdir / "summary.json").write_text(json.dumps(summary, indent=1))
   print(f"\ndone: {steps:,} env steps in {time.monotonic() - t0:.0f} s"
-        f" (compile {compile_s or 0:.0f} s); checkpoint {summary['checkpoint']}")
-  print(f"training success rate (last iterations): {final:.3f}")
+        f" (compile {result['compile_s'] or 0:.0f} s); checkpoint"
+        f" {summary['checkpoint']}")
+  print("training success rate (last iterations):"
+        f" {result['final_training_success']:.3f}")
   print(f"evaluate: python -m quadchair.evaluate {workdir} --task"
         f" {cfg.env.task} --episodes 100")
-  return 0
 
 
 def _split(tree, n):

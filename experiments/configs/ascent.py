@@ -1,9 +1,24 @@
 """Ascent: climb the paper's 10-step, 12 cm staircase with up to 57 kg aboard.
 
-The paper's reward terms plus the named shaping terms of the "shaped" preset
-(geodesic progress, level seat, smooth actions, no foot slip, upright trunk);
-`--config.env.reward=...` cannot swap presets, so a paper-only run sets the
-shaping scales to 0 or uses experiments/configs/ascent_paper.py.
+The paper's reward terms plus named shaping (geodesic progress, level seat,
+smooth actions, no foot slip, upright trunk with the stair pitch free, a
+penalty for touches), and the changes that make the task learnable from the
+first exploration, each measured in experiments/learnability.md:
+
+- curriculum: 4 distance levels (1 -> 7 m, 10 -> 57 kg) then 6 kick levels
+  of 2 cm; an env moves up after each success and down after two failures
+  in a row (legged_gym's rule; the paper: 8 of 10), so the budget reaches the
+  full stair early;
+- the spline TG (the authors' code's alternative to the paper's sine: a
+  gentler touch-down) and one shared frequency offset (per-leg noise drifts
+  the trot's phases apart);
+- training only: a chair, passenger or trunk touch is penalised instead of
+  ending the episode (evaluation still counts it as a failure);
+- PPO: a ~6.7 s discount horizon (gamma 0.997 at 50 Hz), rewards scaled to
+  goal = +10, fall = -1, Playground's 256 x 32 minibatch layout, entropy
+  5e-3, initial action std 0.15, clipped normalised observations.
+
+`ascent_paper` keeps the paper's reward only.
 """
 
 from quadchair import config
@@ -13,13 +28,31 @@ from quadchair import rewards
 def get_config():
   c = config.base_config("ascent")
   c.name = "ascent"
-  c.env.reward = rewards.default_config("shaped")
+  env = c.env
+  env.gait.shape = "spline"
+  env.gait.frequency_mode = "shared"
+  env.termination.touch = False  # training only: see the reward's touch
+  env.reward = rewards.default_config("shaped")
+  env.reward.scales.touch = -1000.0  # per second of touching
+  env.reward.upright_free_pitch = 0.45  # rad, beyond the flight's 22 deg
+  cur = env.curriculum
+  cur.distance_levels = 4
+  cur.kick_levels = 6
+  cur.distance_min = 1.0
+  cur.window = 2
+  cur.promote = 1
+  cur.demote = 0
   ppo = c.ppo
   ppo.num_timesteps = 150_000_000
-  ppo.num_envs = 8192
-  ppo.batch_size = 1024
-  ppo.num_minibatches = 16
+  ppo.num_envs = 4096
+  ppo.batch_size = 256
+  ppo.num_minibatches = 32
   ppo.unroll_length = 20
   ppo.num_updates_per_batch = 4
-  ppo.init_noise_std = 0.25  # gentler first exploration of the 121 kg robot
+  ppo.discounting = 0.997
+  ppo.gae_lambda = 0.95
+  ppo.reward_scaling = 1e-3
+  ppo.entropy_cost = 5e-3
+  ppo.init_noise_std = 0.15
+  ppo.obs_clip = 5.0
   return c

@@ -33,4 +33,5 @@ def get_config():
   ppo.policy_hidden_layer_sizes = (64, 64)
   ppo.value_hidden_layer_sizes = (64, 64)
   c.train.checkpoint_every_steps = 20_480
+  c.cpu.num_envs = c.cpu.batch_size = c.cpu.num_minibatches = 0  # CPU-sized
   return c
