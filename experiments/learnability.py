@@ -88,10 +88,6 @@ class Cell:
   level: int
   overrides: tuple = ()  # (key, value) pairs for CpuSim.reset
 
-  @property
-  def riser(self):
-    return dict(self.overrides).get("riser")
-
 
 def level_cells(cfg, levels) -> list[Cell]:
   """The curriculum levels as cells, named by their scene parameters."""
