@@ -299,6 +299,7 @@
     <force name="RR_toe_force" site="RR_toe"/>
     <accelerometer name="passenger_acc" site="passenger_pelvis"/>
     <framequat name="seat_quat" objtype="site" objname="seat"/>
+    <accelerometer name="seat_acc" site="seat"/>
     <jointpos name="FL_hip_pos" joint="FL_hip"/>
     <jointpos name="FL_upper1_pos" joint="FL_upper1"/>
     <jointpos name="FL_upper2_pos" joint="FL_upper2"/>
