@@ -32,6 +32,8 @@ import time
 
 import numpy as np
 
+from quadchair import comfort
+
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 G = 9.81
@@ -162,12 +164,20 @@ class Worker:
     ]
     self._acc_site = m.site("passenger_pelvis").id
     self._act_dofs = m.actuator_trnid[:, 0]
+    self._seat = comfort.SeatProbe(m)
+    try:
+      comfort.check_rate(1.0 / m.opt.timestep)
+    except comfort.ComfortError as e:
+      raise EvalError(f"seat comfort at sim_dt {m.opt.timestep:g} s: {e}"
+                      ) from None
 
   def episode(self, seed: int, frames=None, renderer=None, traces=None):
     """Runs one episode; returns its row (dict).
 
     Optionally renders into `frames` and appends per-decision time series
-    (seat pitch/roll in deg, passenger vertical acceleration) to `traces`.
+    (seat pitch/roll in deg, passenger vertical acceleration) and
+    per-physics-step ones (seat acceleration, raw and ISO 2631-1 weighted,
+    m/s^2 in seat x, y, z) to `traces`.
     """
     sim = self.sim
     obs = sim.reset(self._key(seed))
@@ -175,13 +185,13 @@ class Worker:
     dt = sim.env.config.ctrl_dt
     start = d.qpos[:2].copy()
     goal_d0 = float(sim.info["goal_distance"])
-    seat_p, seat_r, acc_z, power = [], [], [], []
+    seat_p, seat_r, acc_z, power, seat_acc = [], [], [], [], []
     slips, slipping, touched = 0, np.zeros(4, bool), False
     prev_toe = np.asarray(sim.last_readings.toe_pos)
     steps, out, info = 0, None, sim.info
     t0 = time.monotonic()
     while True:
-      obs, out, info = sim.step(self._policy(obs))
+      obs, out, info = self._step(self._policy(obs), seat_acc)
       steps += 1
       r = sim.last_readings
       seat_p.append(float(out["seat_pitch"]))
@@ -203,10 +213,15 @@ class Worker:
         break
     success = bool(out["success"])
     t_end = steps * dt
-    seat_p, seat_r = np.degrees(seat_p), np.degrees(seat_r)
+    seat, seat_aw = self._seat_comfort(np.array(seat_acc))
     if traces is not None:
-      traces.update(time_s=np.arange(1, steps + 1) * dt, seat_pitch_deg=seat_p,
-                    seat_roll_deg=seat_r, passenger_acc_z=np.array(acc_z))
+      traces.update(time_s=np.arange(1, steps + 1) * dt,
+                    seat_pitch_deg=np.degrees(seat_p),
+                    seat_roll_deg=np.degrees(seat_r),
+                    passenger_acc_z=np.array(acc_z),
+                    seat_time_s=np.arange(1, len(seat_acc) + 1)
+                    * sim.model.opt.timestep,
+                    seat_acc=np.array(seat_acc), seat_aw=seat_aw)
     return {
         "seed": seed,
         "riser_m": round(float(sim.info["riser"]), 4),
@@ -219,10 +234,8 @@ class Worker:
         "time_to_goal_s": t_end if success else math.nan,
         "distance_made_good_m": goal_d0 - float(out["goal_distance"]),
         "displacement_m": float(np.linalg.norm(d.qpos[:2] - start)),
-        "seat_pitch_peak_deg": float(np.max(np.abs(seat_p))),
-        "seat_pitch_rms_deg": float(np.sqrt(np.mean(seat_p**2))),
-        "seat_roll_peak_deg": float(np.max(np.abs(seat_r))),
-        "seat_roll_rms_deg": float(np.sqrt(np.mean(seat_r**2))),
+        **{f"seat_{k}": v for k, v in comfort.tilt(seat_r, seat_p).items()},
+        **seat,
         "passenger_acc_z_rms": float(np.sqrt(np.mean(np.square(acc_z)))),
         "passenger_acc_z_hz": _dominant_frequency(acc_z, dt),
         "energy_j": float(np.sum(power) * dt),
@@ -230,6 +243,38 @@ class Worker:
         "episode_return": float(info["episode_return"]),
         "wall_s": time.monotonic() - t0,
     }
+
+  def _step(self, action, seat_acc: list):
+    """CpuSim.step, recording the seat's acceleration every physics step."""
+    import mujoco  # pylint: disable=import-outside-toplevel
+
+    sim = self.sim
+    m, d = sim.model, sim.data
+
+    def physics():
+      mujoco.mj_step(m, d)
+      seat_acc.append(self._seat.acceleration(d))
+
+    obs, out, info, readings = sim.controller.decide(sim.info, m, d, action,
+                                                     physics)
+    sim.last_readings, sim.info, sim.obs = readings, info, obs
+    return obs, out, info
+
+  def _seat_comfort(self, acc):
+    """(row entries, weighted (n, 3) signal): ISO 2631-1 at the seat.
+
+    An episode too short to weight gets NaN and the reason.
+    """
+    fs = 1.0 / self.sim.model.opt.timestep
+    try:
+      aw, running = comfort.seat_weighted(acc, fs)
+      found, error = comfort.summary(aw, running, fs), ""
+    except comfort.ComfortError as e:
+      aw, found, error = np.full((len(acc), 3), math.nan), {}, str(e)
+    row = {f"seat_{k}": found.get(k, "" if k == "band" else math.nan)
+           for k in comfort.SUMMARY_KEYS}
+    row["seat_comfort_error"] = error
+    return row, aw
 
   def _arrows(self, info):
     d = self.sim.data
@@ -280,6 +325,13 @@ def _throughput(rows, meta: dict) -> dict:
   }
 
 
+def _bands(av_stat):
+  """Annex C's words for each statistic of the comfort vector sum."""
+  if av_stat is None:
+    return None
+  return {k: comfort.comfort_band(v) for k, v in av_stat.items()}
+
+
 def summarize(rows, scenario: Scenario, meta: dict) -> dict:
   n = len(rows)
   s = sum(r["success"] for r in rows)
@@ -310,6 +362,10 @@ def summarize(rows, scenario: Scenario, meta: dict) -> dict:
       "seat_roll_rms_deg": stat("seat_roll_rms_deg"),
       "passenger_acc_z_rms": stat("passenger_acc_z_rms"),
       "passenger_acc_z_hz": stat("passenger_acc_z_hz"),
+      **{f"seat_{k}": stat(f"seat_{k}") for k in comfort.SUMMARY_KEYS
+         if k != "band"},
+      "seat_band": _bands(stat("seat_av")),
+      "seat_comfort_errors": sum(bool(r["seat_comfort_error"]) for r in rows),
       "energy_j": stat("energy_j"),
       "foot_slips": stat("foot_slips"),
       "throughput": _throughput(rows, meta),
@@ -337,7 +393,17 @@ def table(report: dict) -> str:
       f" {m('seat_roll_rms_deg', '{:.1f}')} deg",
       f"passenger acc z rms {m('passenger_acc_z_rms')} m/s^2 at"
       f" {m('passenger_acc_z_hz', '{:.1f}')} Hz",
+      f"seat a_w x/y/z      {m('seat_aw_x')} / {m('seat_aw_y')} /"
+      f" {m('seat_aw_z')} m/s^2 (ISO 2631-1 Wd/Wd/Wk)",
+      f"seat a_v            {m('seat_av')} m/s^2"
+      f" ({(report.get('seat_band') or {}).get('mean', '-')});"
+      f" health k {m('seat_av_health')} m/s^2",
+      f"seat z MTVV / VDV   {m('seat_mtvv_z')} m/s^2 /"
+      f" {m('seat_vdv_z')} m/s^1.75, crest {m('seat_crest_z', '{:.1f}')}",
   ]
+  if report.get("seat_comfort_errors"):
+    lines.append(f"seat comfort n/a   {report['seat_comfort_errors']}"
+                 " episodes too short to weight")
   speed = report.get("throughput")
   if speed:
     lines.append(

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from conftest import export_zero_policy
+from quadchair import comfort
 from quadchair import config as config_lib
 from quadchair import cpu_sim
 from quadchair import curriculum
@@ -101,6 +102,27 @@ def test_report_has_the_wheelchair_numbers(reports):
     assert key in report, key
   text = evaluate.table(report)
   assert "95% CI" in text
+
+
+def test_report_has_iso_2631_comfort_at_the_seat(reports):
+  rows = [r for name in ("flat", "heavy", "near", "stairs")
+          for r in reports[name][0]]
+  for r in rows:
+    if r["time_s"] >= comfort.MIN_DURATION_S:
+      assert r["seat_comfort_error"] == ""
+      assert r["seat_aw_z"] > 0 and r["seat_vdv_z"] > 0
+      assert r["seat_av"] == pytest.approx(math.sqrt(
+          r["seat_aw_x"]**2 + r["seat_aw_y"]**2 + r["seat_aw_z"]**2))
+      assert r["seat_mtvv_z"] >= r["seat_aw_z"] * 0.99
+      assert r["seat_band"] == comfort.comfort_band(r["seat_av"])
+    else:  # too short to weight: NaN and the reason, never a number
+      assert "at least" in r["seat_comfort_error"]
+      assert math.isnan(r["seat_aw_z"])
+  report = evaluate.summarize(rows, evaluate.Scenario("ascent", riser=0.0),
+                              reports["flat"][1])
+  assert report["seat_band"]["mean"] == comfort.comfort_band(
+      report["seat_av"]["mean"])
+  assert "seat a_w x/y/z" in evaluate.table(report)
 
 
 def test_wilson_interval():
