@@ -46,10 +46,14 @@ joint damping; `energy_positive_J` integrates only tau qdot > 0,
 `energy_by_group_J` splits it into legs / steering / wheels / chair),
 energy per metre, passenger vertical acceleration RMS (m/s^2, gravity
 removed) and its dominant frequency (Hz) from the `passenger_acc`
-accelerometer, seat pitch peak and RMS (deg); the same per mode (`modes`: wheels = drive +
-drive_goal, walking = climb, transitions = the rest); the transitions' peak
-trunk roll/pitch, seat pitch and legs in contact against wheeled's bounds;
-overall success, time and the failure reason.
+accelerometer, seat pitch and roll peak and RMS (deg), the seat's
+ISO 2631-1 comfort measures (`seat_*`, quadchair.comfort.summary: weighted
+a_w per axis, vector sums, MTVV, VDV, crest factors, Annex C band; the
+filters run over the whole recording, `Recorder.weigh`); the same per mode
+(`modes`: wheels = drive + drive_goal, walking = climb, transitions = the
+rest); the transitions' peak trunk roll/pitch, seat pitch and legs in
+contact against wheeled's bounds; overall success, time and the failure
+reason.
 """
 
 import os
@@ -70,6 +74,7 @@ import ml_collections  # pylint: disable=wrong-import-position
 import mujoco  # pylint: disable=wrong-import-position
 import numpy as np  # pylint: disable=wrong-import-position
 
+from quadchair import comfort  # pylint: disable=wrong-import-position
 from quadchair import constants  # pylint: disable=wrong-import-position
 from quadchair import cpu_sim  # pylint: disable=wrong-import-position
 from quadchair import curriculum  # pylint: disable=wrong-import-position
@@ -283,7 +288,7 @@ def dominant_frequency(signal, dt: float, fmin: float = 0.5,
 
 
 _SAMPLE_KEYS = ("power", "power_pos", "power_groups", "xy", "acc_z",
-                "seat_pitch")
+                "seat_pitch", "seat_roll", "seat_acc", "time")
 # Actuator groups of the energy split (scene.Ids fields).
 GROUPS = ("legs", "steering", "wheels", "chair")
 
@@ -307,8 +312,8 @@ def summarize(samples: dict, dt: float) -> dict:
   dist = float(np.sum(np.linalg.norm(np.diff(xy, axis=0), axis=-1)))
   energy = float(np.sum(samples["power"]) * dt)
   acc = np.asarray(samples["acc_z"])
-  pitch = np.degrees(np.asarray(samples["seat_pitch"]))
   groups = np.sum(np.asarray(samples["power_groups"]), axis=0) * dt
+  tilt = comfort.tilt(samples["seat_roll"], samples["seat_pitch"])
   return {
       "duration_s": n * dt,
       "distance_m": dist,
@@ -318,9 +323,24 @@ def summarize(samples: dict, dt: float) -> dict:
       "energy_per_m_J": energy / dist if dist > 0.05 else None,
       "passenger_acc_z_rms": float(np.sqrt(np.mean(acc**2))),
       "passenger_acc_z_freq_hz": dominant_frequency(acc, dt),
-      "seat_pitch_peak_deg": float(np.max(np.abs(pitch))),
-      "seat_pitch_rms_deg": float(np.sqrt(np.mean(pitch**2))),
+      **{f"seat_{k}": v for k, v in tilt.items()},
+      **_seat_comfort(samples, dt),
   }
+
+
+def _seat_comfort(samples: dict, dt: float) -> dict:
+  """ISO 2631-1 measures of a stretch weighted by `Recorder.weigh`."""
+  if "seat_aw" not in samples:
+    return {}
+  aw = np.reshape(np.asarray(samples["seat_aw"], float), (-1, 3))
+  if np.isnan(aw).any():
+    return {"seat_comfort_error": (
+        "not weighted: part of this stretch lies in a run of consecutive"
+        " physics steps shorter than"
+        f" {comfort.MIN_DURATION_S:g} s or with non-finite samples")}
+  running = np.reshape(np.asarray(samples["seat_arun"], float), (-1, 3))
+  found = comfort.summary(aw, running, 1.0 / dt)
+  return {f"seat_{k}": v for k, v in found.items()}
 
 
 class Recorder:
@@ -331,6 +351,8 @@ class Recorder:
     self.dt = model.opt.timestep
     self._acc_adr = model.sensor_adr[model.sensor("passenger_acc").id]
     self._acc_site = model.site(constants.PASSENGER_SITE).id
+    self._seat = comfort.SeatProbe(model)
+    comfort.check_rate(1.0 / self.dt)  # ComfortError, a ValueError
     self._act_dof = model.jnt_dofadr[model.actuator_trnid[:, 0]]
     self._groups = [actuator_groups(ids)[g] for g in GROUPS]
     self.phase = None
@@ -364,22 +386,55 @@ class Recorder:
     rot = d.site_xmat[self._acc_site].reshape(3, 3)
     acc = rot @ d.sensordata[self._acc_adr:self._acc_adr + 3]
     s["acc_z"].append(acc[2] - G)  # the accelerometer reads a - g
-    s["seat_pitch"].append(wheeled.roll_pitch(d.xmat[self.ids.seat_body])[1])
+    roll, pitch = wheeled.roll_pitch(d.xmat[self.ids.seat_body])
+    s["seat_pitch"].append(pitch)
+    s["seat_roll"].append(roll)
+    s["seat_acc"].append(self._seat.acceleration(d).tolist())
+    s["time"].append(d.time)
     if self._renderer is not None and self.time >= self._next_frame:
       self.frames.append(self._renderer.frame(d))
       self._next_frame += 1.0 / self._fps
 
+  def weigh(self):
+    """Adds the seat's ISO 2631-1 weighting to every phase's samples.
+
+    The filters run over each run of consecutive physics steps (in a trip
+    the phases follow one another), so a phase starts from its
+    predecessor's filter state, as an instrument on the seat would. A run
+    shorter than comfort.MIN_DURATION_S is left unweighted (NaN).
+    """
+    phases = [p for p, s in self.samples.items() if s["time"]]
+    if not phases:
+      return
+    acc = np.concatenate([self.samples[p]["seat_acc"] for p in phases])
+    t = np.concatenate([self.samples[p]["time"] for p in phases])
+    aw, running = np.full_like(acc, np.nan), np.full_like(acc, np.nan)
+    breaks = np.flatnonzero(np.abs(np.diff(t) - self.dt) > 0.5 * self.dt)
+    for run in np.split(np.arange(len(t)), breaks + 1):
+      try:
+        aw[run], running[run] = comfort.seat_weighted(acc[run], 1 / self.dt)
+      except comfort.ComfortError:
+        pass  # NaN: _seat_comfort says why
+    cuts = np.cumsum([len(self.samples[p]["time"]) for p in phases])[:-1]
+    for p, a, r in zip(phases, np.split(aw, cuts), np.split(running, cuts)):
+      self.samples[p]["seat_aw"], self.samples[p]["seat_arun"] = (
+          a.tolist(), r.tolist())
+
   def report(self) -> dict:
+    self.weigh()
     return {p: summarize(s, self.dt) for p, s in self.samples.items()}
 
   def modes(self) -> dict:
     """The phases' samples pooled by mode (MODES)."""
+    self.weigh()
     out = {}
     for mode, phases in MODES.items():
       runs = [self.samples[p] for p in phases if p in self.samples]
       if not runs:
         continue
-      pooled = {k: sum((r[k] for r in runs), []) for k in _SAMPLE_KEYS}
+      pooled = {k: sum((r[k] for r in runs), [])
+                for k in _SAMPLE_KEYS + ("seat_aw", "seat_arun")
+                if all(k in r for r in runs)}
       # Distances per run: no jump between the phases' end points.
       summary = summarize(pooled, self.dt)
       dist = sum(summarize(r, self.dt).get("distance_m", 0.0) for r in runs)

@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from conftest import export_zero_policy
+from quadchair import comfort
 from quadchair import config as config_lib
 from quadchair import trip
 from quadchair import wheeled
@@ -104,6 +105,40 @@ def test_report_has_energy_and_comfort_per_phase(stairs_run):
   # On wheels at 1 m/s: a few tens of J/m at most (the servos hold still).
   assert 0 < wheels["energy_per_m_J"] < 100.0
   assert wheels["passenger_acc_z_rms"] < 0.2
+
+
+def test_report_has_iso_2631_comfort_per_phase_and_mode(stairs_run):
+  _, _, report = stairs_run
+  phases, modes = report["phases"], report["modes"]
+  for p in [phases[n] for n in ("drive", "to_walk", "to_wheel",
+                                "drive_goal")] + list(modes.values()):
+    assert "seat_comfort_error" not in p
+    assert p["seat_band"] == comfort.comfort_band(p["seat_av"])
+    assert p["seat_mtvv_z"] >= 0 and p["seat_roll_peak_deg"] >= 0
+  # Doses add: the wheels' VDV^4 is the sum of its two drives'.
+  for ax in "xyz":
+    assert modes["wheels"][f"seat_vdv_{ax}"]**4 == pytest.approx(
+        phases["drive"][f"seat_vdv_{ax}"]**4
+        + phases["drive_goal"][f"seat_vdv_{ax}"]**4)
+  # Rolling on a flat floor is gentle next to the standard's bands.
+  assert modes["wheels"]["seat_aw_z"] < 0.1
+
+
+def test_a_recording_too_short_to_weight_says_so():
+  t = trip.Trip(trip.TripConfig(fps=0))
+  t.reset()
+  t.rec.begin("short")
+  for _ in range(100):  # 0.5 s, then a break in the physics
+    t.rec.step()
+  t.place_walking(t.walk_start_x)
+  t.rec.begin("long")
+  for _ in range(600):  # 3 s
+    t.rec.step()
+  report = t.rec.report()
+  t.close()
+  assert "shorter than 2 s" in report["short"]["seat_comfort_error"]
+  assert "seat_aw_z" not in report["short"]
+  assert math.isfinite(report["long"]["seat_aw_z"])
 
 
 def test_riser_zero_stops_by_the_map(flat_run):
