@@ -66,7 +66,9 @@ ROLLOUT = [
     ("markdown", "# A rollout in CPU MuJoCo\n\nOne evaluation episode of a "
      "trained policy (`QUADCHAIR_POLICY`: a workdir, a checkpoint or an "
      "exported policy) at full difficulty, its video and the passenger's "
-     "comfort: seat pitch and roll, vertical acceleration and its spectrum."),
+     "comfort: seat pitch and roll, vertical acceleration and its spectrum, "
+     "and the seat's acceleration spectra before and after the ISO 2631-1 "
+     "frequency weightings (Wd for x and y, Wk for z)."),
     ("code", """import os, pathlib
 os.environ.setdefault("MUJOCO_GL", "egl")
 import matplotlib.pyplot as plt
@@ -96,6 +98,21 @@ acc = traces["passenger_acc_z"] - traces["passenger_acc_z"].mean()
 freq = np.fft.rfftfreq(len(acc), t[1] - t[0]) if len(acc) > 1 else np.zeros(1)
 axes[2].plot(freq, np.abs(np.fft.rfft(acc)))
 axes[2].set_xlabel("Hz"); axes[2].set_ylabel("|FFT|")
+fig.tight_layout()
+plt.show()"""),
+    ("code", """from scipy import signal
+from quadchair import comfort
+print({k: row[k] for k in ("seat_aw_x", "seat_aw_y", "seat_aw_z", "seat_av", "seat_band", "seat_comfort_error")})
+fs = 1.0 / worker.sim.model.opt.timestep
+fig, axes = plt.subplots(1, 3, figsize=(14, 3))
+for i, (ax, name) in enumerate(zip(axes, ("x (Wd)", "y (Wd)", "z (Wk)"))):
+    for sig, label in ((traces["seat_acc"][:, i], "unweighted"), (traces["seat_aw"][:, i], "weighted")):
+        if np.all(np.isfinite(sig)):  # NaN: too short to weight
+            f, p = signal.welch(sig, fs, nperseg=min(len(sig), 512))
+            ax.loglog(f[1:], np.sqrt(p[1:]) + 1e-12, label=label)
+    ax.axvspan(*comfort.BAND_HZ, alpha=0.1)
+    ax.set_title(f"seat {name}"); ax.set_xlabel("Hz"); ax.set_ylabel("m/s^2 / sqrt(Hz)")
+axes[0].legend()
 fig.tight_layout()
 plt.show()"""),
 ]
