@@ -21,7 +21,12 @@ dissipated in the servo damping (b qdot^2) and the split by joint group are
 reported too. Energy per metre divides by the trunk's
 path length in the plane. Comfort: the passenger pelvis accelerometer,
 vertical world component with gravity removed: RMS and the frequency of
-the largest spectral peak in 1-20 Hz (Hann window).
+the largest spectral peak in 1-20 Hz (Hann window); and at the seat as
+ISO 2631-1:1997 measures it (quadchair.comfort): the seat accelerometer in
+the seat's axes, gravity removed, weighted Wd (x, y) and Wk (z) over the
+whole recording (the 0.4 Hz band-limiting filter needs seconds to settle),
+then a_w per axis, the vector sums, MTVV, VDV and crest factor over the
+window, and the Annex C band of the comfort vector sum.
 
 Windows (the same length, WINDOW_S): walking from the end of the gait ramp;
 wheels at steady cruise after TRACK_S. A third row, wheels from rest over
@@ -93,6 +98,8 @@ def _window(samples: dict, start: int, stop: int, dt: float) -> dict:
   out = trip.summarize(cut, dt)
   out["energy_damping_J"] = float(np.sum(cut["damping"]) * dt)
   out["passenger_acc_z_freq_hz"] = peak_hz(cut["acc_z"], dt)
+  out["seat_acc_z_rms_unweighted"] = float(
+      np.sqrt(np.mean(np.square(np.asarray(cut["seat_acc"])[:, 2]))))
   out["speed_m_s"] = out["distance_m"] / out["duration_s"]
   xy = np.asarray(cut["xy"])
   out["net_displacement_m"] = float(np.linalg.norm(xy[-1] - xy[0]))
@@ -112,6 +119,7 @@ def wheels(mass: float) -> tuple[dict, dict]:
     steer, speed = drive.step(np.array([trip.CRUISE, 0.0, 0.0]), dt)
     wheeled.drive_targets(t.data, t.ids, t.geom, steer, speed)
     t.rec.step()
+  t.rec.weigh()
   samples = t.rec.samples["wheels"]
   a = int(round(TRACK_S / dt))
   t.close()
@@ -145,6 +153,7 @@ def walking(mass: float) -> tuple[dict, dict]:
     if fall_s is None and float(out["tilt"]) > FALL_TILT:
       fall_s = now
       break
+  t.rec.weigh()
   samples = t.rec.samples["walking"]
   t.close()
   a = int(round(RAMP_S / dt))
@@ -184,6 +193,17 @@ def _row(name, r):
           f" {'-' if f is None else f'{f:.2f}'} |")
 
 
+def _comfort_row(name, r):
+  return (f"| {name} | {r['seat_acc_z_rms_unweighted']:.3f} |"
+          f" {r['seat_aw_x']:.3f} / {r['seat_aw_y']:.3f} /"
+          f" {r['seat_aw_z']:.3f} | {r['seat_av']:.3f} |"
+          f" {r['seat_av_health']:.3f} | {r['seat_mtvv_z']:.3f} |"
+          f" {r['seat_vdv_z']:.3f} | {r['seat_crest_z']:.1f} |"
+          f" {r['seat_band']} |"
+          f" {r['seat_pitch_peak_deg']:.1f} / {r['seat_pitch_rms_deg']:.1f} |"
+          f" {r['seat_roll_peak_deg']:.1f} / {r['seat_roll_rms_deg']:.1f} |")
+
+
 def main(argv=None):
   p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
   p.add_argument("--mass", type=float, default=57.0, help="passenger (kg)")
@@ -203,6 +223,15 @@ def main(argv=None):
   print("|---|---|---|---|---|---|---|---|---|---|---|")
   for name, r in rows.items():
     print(_row(name, r))
+  print()
+  print("| mode | seat z RMS, unweighted (m/s^2) |"
+        " seat a_w x / y / z (m/s^2) | a_v (m/s^2) |"
+        " a_v health (m/s^2) | MTVV z (m/s^2) | VDV z (m/s^1.75) |"
+        " crest z | Annex C band (a_v) | seat pitch peak / RMS (deg) |"
+        " seat roll peak / RMS (deg) |")
+  print("|---|---|---|---|---|---|---|---|---|---|---|")
+  for name, r in rows.items():
+    print(_comfort_row(name, r))
   ratio = walk["energy_per_m_J"] / cruise["energy_per_m_J"]
   print(f"walking / wheels (cruise) energy per metre: {ratio:.0f}x")
   if args.json:
