@@ -104,10 +104,10 @@ def _weighting(kind: str) -> Weighting:
 
 
 def analog_sections(kind: str) -> dict:
-  """Annex A's transfer functions as {name: (b, a)} polynomials in s.
+  """Annex A's transfer functions, {name: ((b, a), f_warp)}.
 
-  Values: (numerator, denominator) coefficients, highest power first, and
-  the frequency (Hz) each section is prewarped at.
+  b, a: numerator and denominator polynomials in s, highest power first;
+  f_warp: the frequency (Hz) the section is prewarped at (its corner).
   """
   w = _weighting(kind)
   w1, w2, w3, w4 = (_TWO_PI * f for f in (w.f1, w.f2, w.f3, w.f4))

@@ -5,9 +5,9 @@ in one-third octaves, factor x 1000), Wk and Wd from 0.1 to 80 Hz. The
 standard itself is not in this repository: the 0.5-80 Hz entries are as
 several independent public transcriptions give them, 0.1-0.4 Hz as one
 does, and every entry but one lies within its 3-digit rounding of the
-standard's own Annex A definition (`comfort.response`). The exception is Wd at 10 Hz: the table prints 212,
-Annex A gives 201.8 (0.43 dB lower); the transcriptions agree on 212, so
-it is the table's, not a copying slip.
+standard's own Annex A definition (`comfort.response`). The exception is
+Wd at 10 Hz: the table prints 212, Annex A gives 201.8 (0.43 dB lower);
+the transcriptions agree on 212, so it is the table's, not a copying slip.
 
 Tolerances: the analog weighting against the table, 0.05 dB (rounding to
 3 significant digits is at most 0.5 in 100, 0.043 dB); the digital
