@@ -383,8 +383,8 @@ def pitched_quat(yaw: float, pitch_up: float) -> np.ndarray:
 
 
 def static_pose(probe: Probe, riser, pitch_deg):
-  """x -> qpos: the env's start stance with the trunk at x, STAND_HEIGHT
-  above the surface under it, pitched nose-up by `pitch_deg`, the chair at
+  """x -> qpos: the env's start stance with the trunk at x, the stance's
+  stand height above the surface under it, pitched nose-up by `pitch_deg`, the chair at
   its levelling rule's target for that pitch."""
   env, cfg = probe.env, probe.cfg.env
   start = env.built.start(cfg.task)
@@ -397,7 +397,7 @@ def static_pose(probe: Probe, riser, pitch_deg):
 
   def at(x):
     xy = np.array([x, start.y], np.float32)
-    z = float(probe.surface(np.float32(riser), xy)) + stairs.STAND_HEIGHT
+    z = float(probe.surface(np.float32(riser), xy)) + env.stand_height
     return np.concatenate([xy, [z], q[3:]])
 
   return at

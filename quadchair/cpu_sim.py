@@ -139,11 +139,21 @@ class CpuSim:
     self.obs = self.controller.observe(self.info, readings)
     return self.obs
 
-  def step(self, action):
-    """One policy decision. Returns (obs, outcome dict, info)."""
+  def step(self, action, after_physics=None):
+    """One policy decision. Returns (obs, outcome dict, info).
+
+    `after_physics(data)`, if given, runs after every physics step (a
+    recorder: the evaluator samples the seat's acceleration with it).
+    """
     m, d = self.model, self.data
+
+    def physics_step():
+      mujoco.mj_step(m, d)
+      if after_physics is not None:
+        after_physics(d)
+
     obs, out, info, readings = self.controller.decide(
-        self.info, m, d, action, lambda: mujoco.mj_step(m, d))
+        self.info, m, d, action, physics_step)
     self.last_readings = readings
     self.info, self.obs = info, obs
     return obs, out, info

@@ -13,8 +13,9 @@ policy is learning, need no communication between envs or devices, and stay
 inside the jitted env step. Each env keeps its last `window` outcomes; it
 advances when `promote` of them are successes (the paper: 8 of 10) and the
 window restarts; it drops a level when a full window holds at most `demote`
-successes. At the top level the riser is drawn around the maximum (`jitter`)
-so the final policy is not tuned to a single staircase.
+successes. At the top level the riser is drawn from [maximum - jitter,
+maximum] so the final policy is not tuned to a single staircase without
+training on risers its chair cannot clear (experiments/learnability.md).
 """
 
 from typing import NamedTuple
@@ -39,7 +40,7 @@ def default_config() -> ml_collections.ConfigDict:
   c.promote = 3  # successes in the window to advance (paper: 8 of 10)
   c.demote = 0  # at most this many successes in a full window: step back
   c.init_max_level = 0  # initial levels drawn uniformly in [0, this]
-  c.top_riser_jitter = 0.02  # m, +- around kick_max at the top level
+  c.top_riser_jitter = 0.02  # m, drawn below kick_max at the top level
   return c
 
 
@@ -128,12 +129,11 @@ def goal_distances(c) -> list[float]:
 
 
 def sample_riser(c, level, rng) -> jax.Array:
-  """The level's riser, jittered at the top level (m)."""
+  """The level's riser, jittered downwards at the top level (m)."""
   p = params(c, level)
   top = jp.asarray(level) >= num_levels(c) - 1 if c.enabled else True
-  jitter = jax.random.uniform(
-      rng, (), minval=-c.top_riser_jitter, maxval=c.top_riser_jitter
-  )
+  jitter = jax.random.uniform(rng, (), minval=-c.top_riser_jitter,
+                              maxval=0.0)
   return jp.where(top, jp.maximum(p.riser + jitter, 0.0), p.riser)
 
 

@@ -75,6 +75,9 @@ def default_config(task: str = "ascent") -> ml_collections.ConfigDict:
   # the passenger sits ahead of the trunk centre (COM +0.05 m with 10 kg,
   # +0.12 m with 57 kg aboard).
   c.stance_shift_x = 0.0
+  # Feet below the hip axes (m) in the TG's stance; deeper lifts the trunk,
+  # chair and passenger over the treads (the reference: 0.44 m).
+  c.stance_depth = posture.STANCE_DEPTH
   # First-order low-pass time constant (s) of the foot residuals between
   # TG updates; 0 applies each decision's residuals at once (a step).
   # 0.05 s lets exploration noise (std 0.25) survive 4x longer than steps
@@ -125,6 +128,7 @@ def check_config(c) -> None:
   sensors.check_lidar(c.lidar)
   rewards.check(c.reward)
   curriculum.check(c.curriculum)
+  chair.check(c.chair)
   gait.GaitParams.from_config(c.gait)
 
 
@@ -143,14 +147,9 @@ class StairEnv:
     self._episode_steps = int(round(c.episode_length_s / c.ctrl_dt))
 
     spec = scene.spec_from(c.stairs.to_dict())
-    if spec.riser < c.curriculum.kick_max + c.curriculum.top_riser_jitter:
-      spec = spec.replace(
-          riser=c.curriculum.kick_max,
-          max_riser=max(
-              spec.max_riser,
-              c.curriculum.kick_max + c.curriculum.top_riser_jitter,
-          ),
-      )
+    if spec.riser < c.curriculum.kick_max:  # the tallest riser it will see
+      spec = spec.replace(riser=c.curriculum.kick_max,
+                          max_riser=max(spec.max_riser, c.curriculum.kick_max))
     # The C MuJoCo model of this scene (the evaluator, trip and renderer
     # use it); the physics backend loads its own variant of the same MJCF.
     self.mj_model, self.built = scene.load(spec, c.task, sensors="mjcf+toe")
@@ -165,11 +164,15 @@ class StairEnv:
     # Episodes start in the (shifted) home stance.
     self._action_size = gait.action_size(self._gait)
     self._stance = posture.NOMINAL_FEET + np.array([c.stance_shift_x, 0, 0])
+    self._stance[:, 2] = -c.stance_depth
     q_legs, ok = kinematics.inverse(self._stance, self.geometry)
     if not bool(np.all(ok)):
       raise ValueError(
-          f"stance_shift_x={c.stance_shift_x} puts the feet out of reach"
+          f"stance_shift_x={c.stance_shift_x}, stance_depth="
+          f"{c.stance_depth} put the feet out of reach"
       )
+    # Trunk origin above the walking surface in that stance (m).
+    self._stand_height = c.stance_depth + stairs.TOE_RADIUS
     legs = posture.leg_qpos(np.asarray(q_legs))
     leg_adr = np.array([
         m.joint(f"{leg}_{j}").qposadr[0]
@@ -246,6 +249,16 @@ class StairEnv:
   @property
   def dt(self) -> float:
     return self._config.ctrl_dt
+
+  @property
+  def stance(self) -> np.ndarray:
+    """(4, 3) the TG's stance feet in the trunk frame (m)."""
+    return self._stance.copy()
+
+  @property
+  def stand_height(self) -> float:
+    """Trunk origin above the walking surface in the TG's stance (m)."""
+    return self._stand_height
 
   @property
   def episode_steps(self) -> int:
@@ -525,7 +538,7 @@ class StairEnv:
     stance = ~gait.swing_mask(info["phase"])
     shaping = rewards.shaping_terms(
         progress=info["goal_distance"] - goal_distance,
-        seat_pitch=seat_pitch,
+        seat_pitch=seat_pitch - c.chair.recline,  # from the commanded pose
         seat_roll=seat_roll,
         action=action,
         prev_action=info["prev_action"],
@@ -602,7 +615,7 @@ class StairEnv:
     yaw = start.yaw + math.radians(c.start.yaw_noise_deg) * jax.random.uniform(
         k_yaw, (), minval=-1.0, maxval=1.0
     )
-    z = self.surface_height(riser, xy) + stairs.STAND_HEIGHT
+    z = self.surface_height(riser, xy) + self._stand_height
     qpos = jp.asarray(self._home_qpos)
     quat = jp.array([jp.cos(yaw / 2), 0.0, 0.0, jp.sin(yaw / 2)])
     return qpos.at[0:2].set(xy).at[2].set(z).at[3:7].set(quat)

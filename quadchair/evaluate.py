@@ -197,8 +197,13 @@ class Worker:
     prev_toe = np.asarray(sim.last_readings.toe_pos)
     steps, out, info = 0, None, sim.info
     t0 = time.monotonic()
+
+    def record_seat(data):
+      seat_acc.append(self._seat.acceleration(data))
+
     while True:
-      obs, out, info = self._step(self._policy(obs), seat_acc)
+      obs, out, info = self.sim.step(self._policy(obs),
+                                     after_physics=record_seat)
       steps += 1
       r = sim.last_readings
       seat_p.append(float(out["seat_pitch"]))
@@ -235,6 +240,7 @@ class Worker:
         "mass_kg": round(float(sim.info["mass"]), 2),
         "success": success,
         "fall": bool(out["fell"]),
+        "diverged": bool(out["diverged"]),  # a physics blow-up (also a fall)
         "timeout": bool(out["timeout"]),
         "trunk_contact": touched,
         "time_s": t_end,
@@ -250,22 +256,6 @@ class Worker:
         "episode_return": float(info["episode_return"]),
         "wall_s": time.monotonic() - t0,
     }
-
-  def _step(self, action, seat_acc: list):
-    """CpuSim.step, recording the seat's acceleration every physics step."""
-    import mujoco  # pylint: disable=import-outside-toplevel
-
-    sim = self.sim
-    m, d = sim.model, sim.data
-
-    def physics():
-      mujoco.mj_step(m, d)
-      seat_acc.append(self._seat.acceleration(d))
-
-    obs, out, info, readings = sim.controller.decide(sim.info, m, d, action,
-                                                     physics)
-    sim.last_readings, sim.info, sim.obs = readings, info, obs
-    return obs, out, info
 
   def _seat_comfort(self, acc):
     """(row entries, weighted (n, 3) signal): ISO 2631-1 at the seat.
@@ -359,6 +349,7 @@ def summarize(rows, scenario: Scenario, meta: dict) -> dict:
       "success_rate": s / n if n else math.nan,
       "success_ci95": [lo, hi],
       "falls": sum(r["fall"] for r in rows),
+      "diverged": sum(r["diverged"] for r in rows),
       "timeouts": sum(r["timeout"] for r in rows),
       "trunk_contacts": sum(r["trunk_contact"] for r in rows),
       "time_to_goal_s": stat("time_to_goal_s"),
@@ -391,7 +382,8 @@ def table(report: dict) -> str:
       f"episodes            {report['episodes']}",
       f"success             {report['success_rate']:.3f}  (95% CI"
       f" {lo:.3f}-{hi:.3f})",
-      f"falls / timeouts    {report['falls']} / {report['timeouts']}",
+      f"falls / timeouts    {report['falls']} / {report['timeouts']}"
+      f" ({report.get('diverged', 0)} of the falls: physics diverged)",
       f"time to goal (s)    {m('time_to_goal_s')}",
       f"distance made good  {m('distance_made_good_m')} m",
       f"seat pitch peak/rms {m('seat_pitch_peak_deg', '{:.1f}')} /"

@@ -193,7 +193,6 @@ class Trainer:
         donate_argnums=(0, 1),
     )
     self._reset = jax.pmap(jax.vmap(env.reset), devices=devices)
-    self._reset_at = jax.pmap(jax.vmap(env.reset_at), devices=devices)
 
   @property
   def steps_per_iteration(self) -> int:
@@ -230,8 +229,9 @@ class Trainer:
     )
     if levels is None:
       env_state = self._reset(env_keys)
-    else:
-      env_state = self._reset_at(env_keys, levels)
+    else:  # a StairEnv's curriculum states
+      reset_at = jax.pmap(jax.vmap(self.env.reset_at), devices=self.devices)
+      env_state = reset_at(env_keys, levels)
     run = Run(
         train=self.replicate(train),
         env=self.shard(list(_split(env_state, n))),

@@ -81,7 +81,6 @@ from quadchair import curriculum  # pylint: disable=wrong-import-position
 from quadchair import env as env_lib  # pylint: disable=wrong-import-position
 from quadchair import gait  # pylint: disable=wrong-import-position
 from quadchair import kinematics  # pylint: disable=wrong-import-position
-from quadchair import posture  # pylint: disable=wrong-import-position
 from quadchair import scene  # pylint: disable=wrong-import-position
 from quadchair import stairs  # pylint: disable=wrong-import-position
 from quadchair import wheeled  # pylint: disable=wrong-import-position
@@ -490,12 +489,6 @@ class Climber:
 # ---------------------------------------------------------------------------
 
 
-def stance_feet(env_cfg) -> np.ndarray:
-  """(4, 3) the env's walking stance feet (trunk frame, m)."""
-  shift = float(env_cfg.get("stance_shift_x", 0.0))
-  return posture.NOMINAL_FEET + np.array([shift, 0.0, 0.0])
-
-
 class TripFailure(Exception):
   """A phase that could not complete; the message says which and why."""
 
@@ -520,7 +513,7 @@ class Trip:
     self.ids = self.env.ids
     self.built = self.env.built
     self.geom = wheeled.WheelGeometry.from_model(self.model)
-    self.stance = stance_feet(env_cfg)
+    self.stance = self.env.stance
     self.shift = wheeled.walk_shift(self.geom, self.stance)
     self.contacts = wheeled.LegContacts(self.model)
     self._scan_dirs = scan_directions()
@@ -592,7 +585,7 @@ class Trip:
                                        jp.float32(self.riser)))
     d.qpos[:] = q
     d.qpos[0], d.qpos[1] = x, 0.0
-    d.qpos[2] = self.floor_z(x) + stairs.STAND_HEIGHT
+    d.qpos[2] = self.floor_z(x) + self.env.stand_height
     d.qpos[3:7] = (1.0, 0.0, 0.0, 0.0)
     d.ctrl[:] = 0.0
     wheeled.set_legs(d, self.ids, wheeled.walk_leg_angles(self.stance))

@@ -210,7 +210,9 @@ def test_curriculum_moves_and_scene_follows(env, fns):
     if level < top:
       assert riser == pytest.approx(float(p.riser), abs=1e-7)
     else:
-      assert abs(riser - c.kick_max) <= c.top_riser_jitter + 1e-6
+      # Jittered downwards only: never above the maximum.
+      assert c.kick_max - c.top_riser_jitter - 1e-6 <= riser
+      assert riser <= c.kick_max + 1e-6
     # The simulated boxes have their tops at level * riser, or below the
     # floor where that is lower than a real step ...
     for k, box in enumerate(env.built.solid_boxes):

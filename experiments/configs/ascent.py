@@ -12,8 +12,12 @@ first exploration, each measured in experiments/learnability.md:
 - the spline TG (the authors' code's alternative to the paper's sine: a
   gentler touch-down) and one shared frequency offset (per-leg noise drifts
   the trot's phases apart);
+- the seat reclines 20 deg while walking, lifting the footrest and the
+  passenger's feet over the first treads (static clearance at 12 cm, level
+  trunk: -0.082 m -> +0.061 m);
 - training only: a chair, passenger or trunk touch is penalised instead of
-  ending the episode (evaluation still counts it as a failure);
+  ending the episode (evaluation still counts it as a failure), and the top
+  level's riser jitter only goes down (the chair clears 12 cm, not 14);
 - PPO: a ~6.7 s discount horizon (gamma 0.997 at 50 Hz), rewards scaled to
   goal = +10, fall = -1, Playground's 256 x 32 minibatch layout, entropy
   5e-3, initial action std 0.15, clipped normalised observations.
@@ -31,6 +35,7 @@ def get_config():
   env = c.env
   env.gait.shape = "spline"
   env.gait.frequency_mode = "shared"
+  env.chair.recline = 0.35  # rad, seat tilted back while walking
   env.termination.touch = False  # training only: see the reward's touch
   env.reward = rewards.default_config("shaped")
   env.reward.scales.touch = -1000.0  # per second of touching
