@@ -5,6 +5,9 @@ a path to any .py with `get_config()` works too. `apply_overrides` takes
 `--config.ppo.num_timesteps=1e6`-style pairs: the key must exist (typos get
 the closest known keys) and the value is parsed as the existing field's type,
 as ml_collections' config flags do, but with one-line errors.
+
+The env and PPO modules (and with them MJX) are imported only when a config
+is built or checked, so `--help` and argument errors stay quick.
 """
 
 import ast
@@ -14,9 +17,9 @@ import pathlib
 
 import ml_collections
 
+from quadchair import compat
 from quadchair import constants
-from quadchair import env as env_lib
-from quadchair import ppo
+from quadchair import validation
 
 PRESET_DIR = constants.REPO_ROOT / "experiments" / "configs"
 
@@ -25,8 +28,19 @@ class ConfigError(ValueError):
   """A bad preset name, override key or value; the message names the fix."""
 
 
+def _env_and_ppo():
+  """The env and ppo modules, imported on first use (they import MJX)."""
+  compat.import_mjx_quietly()
+  # pylint: disable=import-outside-toplevel
+  from quadchair import env as env_lib
+  from quadchair import ppo
+
+  return env_lib, ppo
+
+
 def base_config(task: str = "ascent") -> ml_collections.ConfigDict:
   """The full config of a training run."""
+  env_lib, ppo = _env_and_ppo()
   c = ml_collections.ConfigDict()
   c.name = task
   c.env = env_lib.default_config(task)
@@ -46,6 +60,11 @@ def presets() -> list[str]:
 def load_preset(name: str) -> ml_collections.ConfigDict:
   """Returns the ConfigDict of a preset name or a config file path."""
   path = pathlib.Path(name)
+  if path.suffix == ".py" and not path.is_file():
+    raise ConfigError(
+        f"config file {name} not found: give an existing .py file with"
+        f" get_config(), or a preset ({', '.join(presets())})"
+    )
   if path.suffix != ".py":
     path = PRESET_DIR / f"{name}.py"
   if not path.is_file():
@@ -139,9 +158,12 @@ def split_override(arg: str):
 
 def validate(c: ml_collections.ConfigDict, device_count: int) -> None:
   """Checks env and PPO settings before anything heavy is built."""
+  env_lib, ppo = _env_and_ppo()
   try:
+    validation.check_finite(c)
     env_lib.check_config(c.env)
     ppo.check_layout(c.ppo, device_count)
+    ppo.check_ranges(c.ppo)
   except ValueError as e:
     raise ConfigError(str(e)) from None
   if c.ppo.num_timesteps <= 0:

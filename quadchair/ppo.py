@@ -93,6 +93,27 @@ def check_layout(c, device_count: int) -> None:
     raise ValueError("ppo.unroll_length and num_updates_per_batch must be >= 1")
 
 
+# (field, test, the rule in words): hyperparameters outside these ranges
+# train on silently and diverge or learn nothing.
+_RANGES = (
+    ("learning_rate", lambda v: v > 0, "> 0"),
+    ("discounting", lambda v: 0 < v <= 1, "in (0, 1]"),
+    ("gae_lambda", lambda v: 0 <= v <= 1, "in [0, 1]"),
+    ("entropy_cost", lambda v: v >= 0, ">= 0"),
+    ("clipping_epsilon", lambda v: v > 0, "> 0"),
+    ("reward_scaling", lambda v: v > 0, "> 0"),
+    ("init_noise_std", lambda v: v > 0, "> 0"),
+    ("max_grad_norm", lambda v: v > 0, "> 0"),
+)
+
+
+def check_ranges(c) -> None:
+  """One-line errors for PPO hyperparameters out of range (NaN included)."""
+  for field, ok, rule in _RANGES:
+    if not ok(c[field]):
+      raise ValueError(f"ppo.{field}={c[field]!r}: must be {rule}")
+
+
 @flax.struct.dataclass
 class TrainState:
   params: ppo_losses.PPONetworkParams
