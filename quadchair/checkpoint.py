@@ -130,6 +130,9 @@ def export_policy(out_dir: pathlib.Path, policy, meta: dict) -> None:
 
 def _policy_template(meta: dict):
   """An abstract (normaliser, policy, value) tree for the saved sizes."""
+  from quadchair import compat  # pylint: disable=import-outside-toplevel
+
+  compat.import_mjx_quietly()
   from quadchair import ppo  # pylint: disable=import-outside-toplevel
 
   cfg = ml_collections.ConfigDict(meta["config"])

@@ -1,13 +1,14 @@
 """Train a stair policy: `python -m quadchair.train --config=ascent`.
 
-  --config=NAME|PATH     preset in experiments/configs (ascent, descent,
-                         smoke) or a .py file with get_config()
+  --config=NAME|PATH     preset in experiments/configs (listed under
+                         --config above) or a .py file with get_config()
   --config.KEY=VALUE     override any config field, e.g.
                          --config.ppo.num_timesteps=2e7
                          --config.env.curriculum.enabled=false
   --workdir DIR          checkpoints, metrics.jsonl, TensorBoard (default
                          runs/<preset name>)
   --resume               continue the latest checkpoint in --workdir
+  --print-config         print the resolved config (JSON) and exit
 
 Ctrl-C or SIGTERM finishes the current PPO iteration, writes a checkpoint
 and exits. A workdir that already holds checkpoints is never overwritten:
@@ -59,16 +60,23 @@ class Stop:
 
 
 def parse_args(argv):
+  first, rest_of_doc = __doc__.split("\n", 1)
   p = argparse.ArgumentParser(
-      prog="python -m quadchair.train", description=__doc__.splitlines()[0],
-      formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__,
+      prog="python -m quadchair.train", description=first,
+      formatter_class=argparse.RawDescriptionHelpFormatter,
+      epilog=rest_of_doc, allow_abbrev=False,
   )
   p.add_argument("--config", default="ascent",
-                 help="preset name or config file (default: ascent)")
-  p.add_argument("--workdir", type=pathlib.Path, default=None)
-  p.add_argument("--resume", action="store_true")
+                 help=f"preset ({', '.join(config_lib.presets())}) or a .py"
+                 " file with get_config() (default: ascent)")
+  p.add_argument("--workdir", type=pathlib.Path, default=None,
+                 help="where checkpoints and logs go (default: runs/NAME)")
+  p.add_argument("--resume", action="store_true",
+                 help="continue the latest checkpoint in --workdir")
   p.add_argument("--no-progress", action="store_true",
                  help="no progress bar (logs still go to metrics.jsonl)")
+  p.add_argument("--print-config", action="store_true",
+                 help="print the resolved config (JSON) and exit")
   args, rest = p.parse_known_args(argv)
   overrides = []
   for a in rest:
@@ -155,6 +163,9 @@ def main(argv) -> int:
   args, overrides = parse_args(argv)
   cfg = config_lib.apply_overrides(config_lib.load_preset(args.config),
                                    overrides)
+  if args.print_config:
+    print(json.dumps(cfg.to_dict(), indent=1))
+    return 0
   workdir = (args.workdir or pathlib.Path("runs") / cfg.name).absolute()
   n_dev = len(jax.local_devices())
   if cfg.ppo.max_devices:

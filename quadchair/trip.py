@@ -56,6 +56,10 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+from quadchair import compat  # pylint: disable=wrong-import-position
+
+compat.import_mjx_quietly()
+
 import argparse  # pylint: disable=g-import-not-at-top,wrong-import-position
 import copy  # pylint: disable=wrong-import-position
 import dataclasses  # pylint: disable=wrong-import-position

@@ -168,12 +168,28 @@ def test_bare_preset_and_dotted_overrides():
         (["--config.ppo.num_envs=4096", "--config.ppo.batch_size=100",
           "--config.ppo.num_minibatches=3"], "must be a multiple"),
         (["--wokdir=x"], "unknown argument"),
+        (["--work=x"], "unknown argument"),  # no abbreviations
+        (["--config=missing.py"], "config file missing.py not found"),
+        (["--config.env.curriculum.kick_max=nan"],
+         "env.curriculum.kick_max=nan: must be a finite number"),
+        (["--config.env.curriculum.mass_max=inf"],
+         "env.curriculum.mass_max=inf: must be a finite number"),
+        (["--config.env.lidar.layers_deg=(0.0,nan)"], "expected tuple"),
+        (["--config.ppo.learning_rate=-1"],
+         "ppo.learning_rate=-1.0: must be > 0"),
+        (["--config.ppo.discounting=1.5"], "ppo.discounting=1.5: must be in"),
+        (["--config.ppo.gae_lambda=nan"], "ppo.gae_lambda=nan"),
+        (["--config.ppo.entropy_cost=-0.1"], "ppo.entropy_cost=-0.1"),
+        (["--config.ppo.clipping_epsilon=0"], "ppo.clipping_epsilon=0.0"),
+        (["--config.ppo.reward_scaling=0"], "ppo.reward_scaling=0.0"),
+        (["--config.ppo.init_noise_std=-1"], "ppo.init_noise_std=-1.0"),
+        (["--config.ppo.max_grad_norm=0"], "ppo.max_grad_norm=0.0"),
     ],
 )
 def test_bad_input_is_one_line(argv, message, capsys, monkeypatch):
   monkeypatch.setattr(jax, "local_devices", lambda: [object(), object()])
-  code = train.run(["--config=smoke", *argv] if argv[0] != "--config=acent"
-                   else argv)
+  code = train.run(argv if argv[0].startswith("--config=")
+                   else ["--config=smoke", *argv])
   err = capsys.readouterr().err.strip()
   assert code == 2
   assert message in err and "\n" not in err, err
@@ -195,3 +211,20 @@ def test_cpu_warning_points_to_smoke(capsys):
 
 def test_paths_are_inside_the_repo():
   assert pathlib.Path(config_lib.PRESET_DIR, "ascent.py").is_file()
+
+
+def test_print_config_prints_the_resolved_config(capsys):
+  code = train.run(["--config=smoke", "--config.ppo.num_envs=8",
+                    "--print-config"])
+  cfg = json.loads(capsys.readouterr().out)
+  assert code == 0 and cfg["ppo"]["num_envs"] == 8 and cfg["name"] == "smoke"
+
+
+def test_help_lists_every_preset(capsys):
+  with pytest.raises(SystemExit) as e:
+    train.parse_args(["--help"])
+  out = " ".join(capsys.readouterr().out.split())
+  assert e.value.code == 0
+  for name in config_lib.presets():
+    assert name in out, name
+  assert len(config_lib.presets()) >= 5
