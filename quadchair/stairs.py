@@ -14,11 +14,15 @@ k r, and the upper landing starts at x = (n-1) t at height n r.
 
 import dataclasses
 import math
+import numbers
+import os
+import pathlib
 from typing import Literal
 
 import numpy as np
 
 from quadchair import constants
+from quadchair import validation
 
 Kind = Literal["straight", "l_shaped", "spiral", "flat"]
 Role = Literal["step", "landing", "wall"]
@@ -80,6 +84,7 @@ class StairSpec:
   spiral_landing_angle: float = 60.0
 
   def __post_init__(self):
+    self._check_numbers()
     if self.kind not in ("straight", "l_shaped", "spiral", "flat"):
       raise StairError(
           f"unknown staircase kind {self.kind!r}: use straight, l_shaped,"
@@ -128,6 +133,19 @@ class StairSpec:
     for name in ("floor_length", "landing_length"):
       if getattr(self, name) < 1.0:
         raise StairError(f"{name}={getattr(self, name)} m: use at least 1 m")
+
+  def _check_numbers(self):
+    """Whole numbers for counts, finite numbers for lengths and angles."""
+    for f in dataclasses.fields(self):
+      value = getattr(self, f.name)
+      if f.type is int and (
+          not isinstance(value, numbers.Integral) or isinstance(value, bool)
+      ):
+        raise StairError(f"{f.name}={value!r}: must be a whole number")
+      if f.type is float and not (
+          validation.is_number(value) and math.isfinite(value)
+      ):
+        raise StairError(f"{f.name}={value!r}: must be a finite number")
 
   def replace(self, **kw) -> "StairSpec":
     return dataclasses.replace(self, **kw)
@@ -549,21 +567,45 @@ def to_mjcf(
   )
 
 
+def write_mjcf(out, scene_name: str, task: Task = "ascent") -> pathlib.Path:
+  """Writes a named scene's MJCF to `out`, loadable from where it lands.
+
+  The robot is included by its path relative to `out`'s folder (MuJoCo
+  resolves includes against the including file). The write is atomic.
+  """
+  out = pathlib.Path(out)
+  if not out.parent.is_dir():
+    raise StairError(f"--out {out}: folder {out.parent} does not exist")
+  robot = os.path.relpath(constants.ROBOT_XML, out.parent.absolute())
+  xml = to_mjcf(build(scene_spec(scene_name)), scene_name, task, robot)
+  tmp = out.with_name(out.name + ".tmp")
+  try:
+    tmp.write_text(xml, encoding="utf-8")
+    os.replace(tmp, out)
+  except OSError as e:
+    tmp.unlink(missing_ok=True)
+    raise StairError(f"--out {out}: cannot write ({e.strerror})") from None
+  return out
+
+
 def main(argv=None):
   """Writes a scene's MJCF: python -m quadchair.stairs --scene stairs --out F."""
   import argparse  # pylint: disable=import-outside-toplevel
 
-  p = argparse.ArgumentParser(description=main.__doc__)
+  p = argparse.ArgumentParser(
+      prog="python -m quadchair.stairs", description=main.__doc__,
+      formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+      allow_abbrev=False,
+  )
   p.add_argument("--scene", default="stairs", help=", ".join(sorted(SCENES)))
-  p.add_argument("--task", default="ascent", choices=("ascent", "descent"))
-  p.add_argument("--out", required=True)
+  p.add_argument("--task", default="ascent", choices=("ascent", "descent"),
+                 help="where the robot starts (keyframe home)")
+  p.add_argument("--out", required=True, help="MJCF file to write")
   args = p.parse_args(argv)
   try:
-    xml = to_mjcf(build(scene_spec(args.scene)), args.scene, args.task)
+    write_mjcf(args.out, args.scene, args.task)
   except StairError as e:
     p.exit(2, f"error: {e}\n")
-  with open(args.out, "w", encoding="utf-8") as f:
-    f.write(xml)
   print(f"wrote {args.out}")
 
 

@@ -172,6 +172,11 @@ def test_mjx_and_mujoco_agree_for_20_steps():
         (dict(tread=0.05), "shorter than a toe"),
         (dict(width=0.3), "narrower than the robot"),
         (dict(kind="helix"), "unknown staircase kind"),
+        (dict(riser=float("nan")), "riser=nan: must be a finite number"),
+        (dict(tread=float("nan")), "tread=nan: must be a finite number"),
+        (dict(width=float("inf")), "width=inf: must be a finite number"),
+        (dict(num_steps=3.5), "num_steps=3.5: must be a whole number"),
+        (dict(first_flight=True), "first_flight=True: must be a whole"),
     ],
 )
 def test_impossible_staircases_fail_in_one_line(kw, message):
