@@ -13,6 +13,7 @@ import os
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 import argparse  # pylint: disable=g-import-not-at-top,wrong-import-position
+import math  # pylint: disable=wrong-import-position
 import pathlib  # pylint: disable=wrong-import-position
 import shutil  # pylint: disable=wrong-import-position
 
@@ -32,11 +33,32 @@ def use_bundled_ffmpeg() -> None:
   mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
 
 
+class RenderError(ValueError):
+  """A camera or image size the model cannot render; says what to use."""
+
+
+def check_view(model: mujoco.MjModel, width: int, height: int, camera):
+  """One-line errors for a camera the model lacks or an impossible size."""
+  names = [model.camera(i).name for i in range(model.ncam)]
+  if isinstance(camera, str) and camera not in names:
+    raise RenderError(
+        f"camera {camera!r} is not in the model: use one of"
+        f" {', '.join(names)}"
+    )
+  max_w, max_h = model.vis.global_.offwidth, model.vis.global_.offheight
+  if not (0 < width <= max_w and 0 < height <= max_h):
+    raise RenderError(
+        f"image size {width}x{height}: width must lie in [1, {max_w}] and"
+        f" height in [1, {max_h}] (the model's offscreen buffer)"
+    )
+
+
 class Renderer:
   """Renders MjData frames from a tracking camera, with optional arrows."""
 
   def __init__(self, model: mujoco.MjModel, width=640, height=480,
                camera="track"):
+    check_view(model, width, height, camera)
     self.model = model
     self._renderer = mujoco.Renderer(model, height=height, width=width)
     self._camera = camera
@@ -66,12 +88,13 @@ class Renderer:
     self._renderer.close()
 
 
-def hold_home_video(model, seconds=2.0, fps=30, width=640, height=480):
+def hold_home_video(model, seconds=2.0, fps=30, width=640, height=480,
+                    camera="track"):
   """Frames of the robot holding the `home` keyframe under PD control."""
   data = mujoco.MjData(model)
   mujoco.mj_resetDataKeyframe(model, data, 0)
   mujoco.mj_forward(model, data)
-  renderer = Renderer(model, width, height)
+  renderer = Renderer(model, width, height, camera)
   frames = [renderer.frame(data)]
   steps_per_frame = max(1, int(round(1.0 / (fps * model.opt.timestep))))
   for _ in range(int(seconds * fps)):
@@ -85,21 +108,33 @@ def hold_home_video(model, seconds=2.0, fps=30, width=640, height=480):
 def main(argv=None):
   from quadchair import scene  # pylint: disable=import-outside-toplevel
 
-  p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+  first, rest = __doc__.split("\n", 1)
+  p = argparse.ArgumentParser(
+      prog="python -m quadchair.render", description=first, epilog=rest,
+      formatter_class=argparse.RawDescriptionHelpFormatter,
+      allow_abbrev=False,
+  )
   p.add_argument("--scene", default="stairs",
-                 help="stairs, flat, l_shaped, domestic, spiral")
-  p.add_argument("--task", default="ascent", choices=("ascent", "descent"))
+                 help="stairs, flat, l_shaped, domestic, spiral (default:"
+                 " stairs)")
+  p.add_argument("--task", default="ascent", choices=("ascent", "descent"),
+                 help="where the robot stands (default: ascent)")
   p.add_argument("--png", type=pathlib.Path, help="write a still here")
   p.add_argument("--mp4", type=pathlib.Path, help="write a video here")
-  p.add_argument("--seconds", type=float, default=2.0)
-  p.add_argument("--camera", default="track")
-  p.add_argument("--width", type=int, default=640)
-  p.add_argument("--height", type=int, default=480)
+  p.add_argument("--seconds", type=float, default=2.0,
+                 help="video length (default: 2)")
+  p.add_argument("--camera", default="track",
+                 help="a camera of the model: track, side (default: track)")
+  p.add_argument("--width", type=int, default=640, help="(default: 640)")
+  p.add_argument("--height", type=int, default=480, help="(default: 480)")
   args = p.parse_args(argv)
   if not args.png and not args.mp4:
     p.error("give --png and/or --mp4")
+  if not (math.isfinite(args.seconds) and args.seconds > 0):
+    p.exit(2, f"error: --seconds {args.seconds}: must be > 0\n")
   try:
     model, _ = scene.load(args.scene, args.task)
+    check_view(model, args.width, args.height, args.camera)
   except ValueError as e:
     p.exit(2, f"error: {e}\n")
   if args.png:
@@ -113,7 +148,8 @@ def main(argv=None):
     print(f"wrote {args.png}")
   if args.mp4:
     use_bundled_ffmpeg()
-    frames = hold_home_video(model, args.seconds, 30, args.width, args.height)
+    frames = hold_home_video(model, args.seconds, 30, args.width, args.height,
+                             args.camera)
     args.mp4.parent.mkdir(parents=True, exist_ok=True)
     mediapy.write_video(args.mp4, frames, fps=30)
     print(f"wrote {args.mp4} ({len(frames)} frames)")
