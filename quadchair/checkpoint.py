@@ -6,15 +6,25 @@ A checkpoint (workdir/checkpoints/<env_steps>/) holds three items:
           the per-device random keys: everything `--resume` needs to continue
           exactly where the run stopped;
   policy  (normaliser, policy, value) parameters, enough for inference;
-  meta    JSON: env steps, observation and action sizes, device count and the
-          full config.
+  meta    JSON: env steps, observation and action sizes, device count, the
+          full config and a SHA-256 of every stored array (`sha256`).
 `export_policy` writes only policy + meta (for models/policies/), and
 `load_policy` reads a workdir, a checkpoint step or an exported policy.
 Arrays are restored as numpy, so a checkpoint loads on any device.
+
+Loading checks every array against its digest, so flipped bytes in a data
+file fail loudly instead of loading as slightly different weights; every
+damaged, partial or unparsable checkpoint raises one CheckpointError with a
+one-line fix. Checkpoints written before digests existed (no `sha256` in
+meta) still load, unverified.
 """
 
+import hashlib
 import json
+import os
 import pathlib
+import shutil
+import tempfile
 from typing import Any
 
 import jax
@@ -23,6 +33,9 @@ import numpy as np
 import orbax.checkpoint as ocp
 
 FORMAT = "quadchair-ppo-1"
+# What load_policy and --resume read from meta; a meta without one of them
+# is not a checkpoint this code wrote.
+META_KEYS = ("config", "observation_size", "action_size", "device_count")
 
 
 class CheckpointError(ValueError):
@@ -49,6 +62,64 @@ def _flat(tree) -> dict[str, np.ndarray]:
   return {f"{i:05d}": x for i, x in enumerate(leaves) if x.size}
 
 
+def _sha256(x) -> str:
+  """Digest of an array's dtype, shape and bytes."""
+  x = np.ascontiguousarray(x)
+  h = hashlib.sha256(f"{x.dtype.str}{x.shape}".encode())
+  h.update(x.tobytes())
+  return h.hexdigest()
+
+
+def digests(tree) -> dict[str, str]:
+  """SHA-256 of every stored leaf of `tree`, keyed as `_flat` keys them."""
+  return _digests(_flat(tree))
+
+
+def _digests(flat: dict) -> dict[str, str]:
+  return {k: _sha256(v) for k, v in flat.items()}
+
+
+def _verify(flat: dict, expected: dict | None, where: str) -> None:
+  """Raises CheckpointError unless `flat`'s arrays match their digests."""
+  if expected is None:
+    return  # written before digests existed: loads unverified
+  got = _digests(flat)
+  if set(got) != set(expected):
+    raise CheckpointError(
+        f"{where} holds {len(got)} arrays, its metadata lists"
+        f" {len(expected)}: it was written by another layout or is damaged"
+    )
+  bad = [k for k in sorted(got) if got[k] != expected[k]]
+  if bad:
+    raise CheckpointError(
+        f"{where}: {len(bad)} of {len(got)} arrays (first: #{int(bad[0])})"
+        " differ from their SHA-256 in the metadata: the files are damaged;"
+        " restore them from a copy or use another checkpoint"
+    )
+
+
+def _check_meta(meta, where: str) -> dict:
+  """`meta` if it has what loading needs, else a one-line CheckpointError."""
+  if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+    found = meta.get("format") if isinstance(meta, dict) else None
+    raise CheckpointError(
+        f"{where} is not a quadchair checkpoint (format {found!r})"
+    )
+  missing = [k for k in META_KEYS if k not in meta]
+  if not missing and not (isinstance(meta["config"], dict)
+                          and {"env", "ppo"} <= set(meta["config"])):
+    missing = ["env/ppo config"]
+  if not missing and not isinstance(meta.get("sha256", {}), dict):
+    missing = ["readable sha256"]
+  if missing:
+    what = f"no {missing[0]}"
+    raise CheckpointError(
+        f"{where}: its metadata has {what}; it is damaged or was not written"
+        " by quadchair: export or train it again"
+    )
+  return meta
+
+
 def _unflat(flat: dict, template):
   leaves, treedef = jax.tree_util.tree_flatten(_to_numpy(template))
   out = [flat.get(f"{i:05d}", x) for i, x in enumerate(leaves)]
@@ -57,12 +128,14 @@ def _unflat(flat: dict, template):
 
 def save(mngr: ocp.CheckpointManager, step: int, state, policy, meta: dict):
   """Writes one checkpoint synchronously (orbax commits it atomically)."""
-  meta = {**meta, "format": FORMAT, "env_steps": int(step)}
+  state, policy = _flat(state), _to_numpy(policy)
+  meta = {**meta, "format": FORMAT, "env_steps": int(step),
+          "sha256": {"state": _digests(state), "policy": digests(policy)}}
   mngr.save(
       int(step),
       args=ocp.args.Composite(
-          state=ocp.args.StandardSave(_flat(state)),
-          policy=ocp.args.StandardSave(_to_numpy(policy)),
+          state=ocp.args.StandardSave(state),
+          policy=ocp.args.StandardSave(policy),
           meta=ocp.args.JsonSave(meta),
       ),
       force=True,
@@ -92,10 +165,17 @@ def restore_state(mngr: ocp.CheckpointManager, step: int, template):
   except Exception as e:  # orbax raises many types for damaged files
     raise CheckpointError(
         f"checkpoint {mngr.directory / str(step)} cannot be restored"
-        f" ({type(e).__name__}: {str(e).splitlines()[0][:200]}); start a new"
+        f" ({type(e).__name__}: {_first_line(e, 200)}); start a new"
         " --workdir or remove that step"
     ) from None
+  expected = read_meta(mngr, step).get("sha256", {}).get("state")
+  _verify(out.state, expected, f"state of {mngr.directory / str(step)}")
   return _unflat(out.state, template)
+
+
+def _first_line(e: Exception, n: int) -> str:
+  lines = str(e).splitlines()
+  return lines[0][:n] if lines else ""
 
 
 def read_meta(mngr: ocp.CheckpointManager, step: int) -> dict:
@@ -106,30 +186,75 @@ def read_meta(mngr: ocp.CheckpointManager, step: int) -> dict:
         f"checkpoint {mngr.directory / str(step)} has no readable metadata"
         f" ({type(e).__name__}); it is partial or damaged"
     ) from None
-  meta = dict(out.meta)
-  if meta.get("format") != FORMAT:
-    raise CheckpointError(
-        f"{mngr.directory / str(step)} is not a quadchair checkpoint"
-        f" (format {meta.get('format')!r})"
-    )
-  return meta
+  return _check_meta(out.meta, str(mngr.directory / str(step)))
 
 
-def export_policy(out_dir: pathlib.Path, policy, meta: dict) -> None:
-  """Writes policy parameters and metadata only (small; for shipping)."""
+def export_policy(out_dir: pathlib.Path, policy, meta: dict,
+                  overwrite: bool = False) -> None:
+  """Writes policy parameters and metadata only (small; for shipping).
+
+  The export is written next to `out_dir` and moved into place, so a
+  failure leaves no half-written export and an existing one intact; an
+  existing `out_dir` is replaced only with `overwrite`.
+  """
   out_dir = pathlib.Path(out_dir).absolute()
-  out_dir.mkdir(parents=True, exist_ok=True)
-  ckptr = ocp.StandardCheckpointer()
-  target = out_dir / "params"
-  ckptr.save(target, _to_numpy(policy), force=True)
-  ckptr.wait_until_finished()
-  (out_dir / "meta.json").write_text(
-      json.dumps({**meta, "format": FORMAT}, indent=1, sort_keys=True)
-  )
+  if out_dir.exists() and not overwrite and (
+      not out_dir.is_dir() or any(out_dir.iterdir())
+  ):
+    raise CheckpointError(
+        f"{out_dir} already exists: choose another folder, or replace it"
+        " (--force)"
+    )
+  out_dir.parent.mkdir(parents=True, exist_ok=True)
+  tmp = pathlib.Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.",
+                                      dir=out_dir.parent))
+  try:
+    ckptr = ocp.StandardCheckpointer()
+    ckptr.save(tmp / "params", _to_numpy(policy))
+    ckptr.wait_until_finished()
+    meta = {**meta, "format": FORMAT, "sha256": {"policy": digests(policy)}}
+    (tmp / "meta.json").write_text(json.dumps(meta, indent=1, sort_keys=True))
+    if out_dir.exists():
+      old = out_dir.with_name(f"{tmp.name}.old")
+      os.replace(out_dir, old)
+      os.replace(tmp, out_dir)
+      shutil.rmtree(old)
+    else:
+      os.replace(tmp, out_dir)
+  finally:
+    shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _read_export_meta(path: pathlib.Path) -> dict:
+  """The export's meta.json, or a one-line CheckpointError."""
+  try:
+    meta = json.loads((path / "meta.json").read_text())
+  except FileNotFoundError:
+    raise CheckpointError(
+        f"{path} has params/ but no meta.json: the export is partial;"
+        " export it again"
+    ) from None
+  except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+    raise CheckpointError(
+        f"{path / 'meta.json'} cannot be read ({type(e).__name__}:"
+        f" {_first_line(e, 120)}): the export is damaged; export it again"
+    ) from None
+  return _check_meta(meta, str(path))
 
 
 def _policy_template(meta: dict):
-  """An abstract (normaliser, policy, value) tree for the saved sizes."""
+  """A zero (normaliser, policy, value) tree for the saved sizes."""
+  try:
+    return _build_policy_template(meta)
+  except (KeyError, TypeError, ValueError, AttributeError) as e:
+    raise CheckpointError(
+        f"the metadata's config and sizes do not describe a policy"
+        f" ({type(e).__name__}: {_first_line(e, 120)}); the checkpoint is"
+        " damaged or from another version"
+    ) from None
+
+
+def _build_policy_template(meta: dict):
   from quadchair import compat  # pylint: disable=import-outside-toplevel
 
   compat.import_mjx_quietly()
@@ -163,19 +288,23 @@ def load_policy(path) -> tuple[Any, Any, dict]:
   path = pathlib.Path(path).absolute()
   if not path.exists():
     raise CheckpointError(f"no checkpoint at {path}: the path does not exist")
-  if (path / "meta.json").is_file() and (path / "params").exists():
-    meta = json.loads((path / "meta.json").read_text())
-    if meta.get("format") != FORMAT:
-      raise CheckpointError(f"{path} is not a quadchair policy export")
+  if (path / "params").exists():
+    meta = _read_export_meta(path)
     networks, template = _policy_template(meta)
     try:
       params = ocp.StandardCheckpointer().restore(path / "params", template)
     except Exception as e:  # pylint: disable=broad-except
       raise CheckpointError(
           f"{path / 'params'} cannot be restored ({type(e).__name__}); the"
-          " export is partial or damaged"
+          " export is partial or damaged: export it again"
       ) from None
+    _verify(_flat(params), meta.get("sha256", {}).get("policy"), str(path))
     return networks, tuple(params), meta
+  if (path / "meta.json").is_file():
+    raise CheckpointError(
+        f"{path} has meta.json but no params/: the export is partial;"
+        " export it again"
+    )
   ckpt_root, step = path, None
   if (path / "checkpoints").is_dir():
     ckpt_root = path / "checkpoints"
@@ -198,7 +327,9 @@ def load_policy(path) -> tuple[Any, Any, dict]:
   except Exception as e:  # pylint: disable=broad-except
     raise CheckpointError(
         f"policy of {ckpt_root / str(step)} cannot be restored"
-        f" ({type(e).__name__}: {str(e).splitlines()[0][:160]}); it is"
+        f" ({type(e).__name__}: {_first_line(e, 160)}); it is"
         " damaged or was written by another network layout"
     ) from None
+  _verify(_flat(out.policy), meta.get("sha256", {}).get("policy"),
+          f"policy of {ckpt_root / str(step)}")
   return networks, tuple(out.policy), meta

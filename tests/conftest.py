@@ -59,6 +59,19 @@ def straight(cache_env, tmp_path_factory):
   return work
 
 
+def tiny_config():
+  """The smoke preset with 2 LiDAR azimuths, 4 s episodes, tiny networks."""
+  from quadchair import config as config_lib  # pylint: disable=import-outside-toplevel
+
+  cfg = config_lib.load_preset("smoke")
+  cfg.env.lidar.num_azimuth = 2
+  cfg.env.episode_length_s = 4.0
+  cfg.env.curriculum.distance_max = 1.0
+  cfg.ppo.policy_hidden_layer_sizes = (16,)
+  cfg.ppo.value_hidden_layer_sizes = (16,)
+  return cfg
+
+
 def export_zero_policy(cfg, out):
   """Exports a policy for `cfg` whose deterministic action is exactly 0.
 

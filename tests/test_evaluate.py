@@ -9,27 +9,17 @@ import numpy as np
 import pytest
 
 from conftest import export_zero_policy
-from quadchair import config as config_lib
+from conftest import tiny_config
 from quadchair import cpu_sim
 from quadchair import curriculum
 from quadchair import env as env_lib
 from quadchair import evaluate
 
 
-def _tiny_config():
-  cfg = config_lib.load_preset("smoke")
-  cfg.env.lidar.num_azimuth = 2
-  cfg.env.episode_length_s = 4.0
-  cfg.env.curriculum.distance_max = 1.0
-  cfg.ppo.policy_hidden_layer_sizes = (16,)
-  cfg.ppo.value_hidden_layer_sizes = (16,)
-  return cfg
-
-
 @pytest.fixture(scope="module")
 def zero_policy(tmp_path_factory):
   """An exported policy whose deterministic action is exactly zero."""
-  return export_zero_policy(_tiny_config(),
+  return export_zero_policy(tiny_config(),
                             tmp_path_factory.mktemp("zero") / "policy")
 
 
@@ -155,7 +145,7 @@ def test_mjx_and_cpu_agree_on_the_first_decisions():
   Tolerance 1e-4 m / 1e-4 rad over 10 decisions (40 physics steps) of a
   walking robot: float32 rounding, four orders below a gait's scale.
   """
-  cfg = _tiny_config().env
+  cfg = tiny_config().env
   env = env_lib.StairEnv(cfg)
   sim = cpu_sim.CpuSim(cfg, env)
   key = jax.random.PRNGKey(3)

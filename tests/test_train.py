@@ -6,7 +6,6 @@ of the compile time. The runs are tiny: a few PPO iterations of 4 envs.
 """
 
 import json
-import pathlib
 import signal
 import subprocess
 import sys
@@ -54,6 +53,7 @@ def test_resume_matches_uninterrupted_run(straight, cache_env, tmp_path):
   resumed, meta_r = _policy_leaves(tmp_path)
   direct, meta_d = _policy_leaves(straight)
   assert meta_r["env_steps"] == meta_d["env_steps"] == 4 * PER_ITER
+  assert len(resumed) == len(direct) > 0
   for a, b in zip(resumed, direct):
     np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
 
@@ -88,6 +88,41 @@ def test_resume_with_other_config_is_refused(straight, cache_env):
   assert "config differs from the checkpoint's at ppo.learning_rate" in (
       proc.stderr
   )
+
+
+def _resume_copy(straight, tmp_path, capsys):
+  """Resumes a copy of `straight` in-process; returns (code, stderr)."""
+  import shutil  # pylint: disable=import-outside-toplevel
+
+  copy = shutil.copytree(straight, tmp_path / "copy")
+  code = train.run([*TINY, f"--workdir={copy}", "--resume",
+                    f"--config.ppo.num_timesteps={6 * PER_ITER}"])
+  return code, capsys.readouterr().err.strip()
+
+
+def test_resume_on_another_device_count_is_refused(straight, tmp_path,
+                                                    capsys, monkeypatch):
+  monkeypatch.setattr(jax, "local_devices", lambda: [object(), object()])
+  code, err = _resume_copy(straight, tmp_path, capsys)
+  assert code == 2 and "\n" not in err, err
+  assert "written on 1 devices, this machine has 2" in err
+
+
+def test_resume_with_another_observation_size_is_refused(straight, tmp_path,
+                                                         capsys, monkeypatch):
+  # The config is the same but the env's observation layout changed (as a
+  # code change would): the checkpoint's recorded sizes no longer fit.
+  real = checkpoint.read_meta
+
+  def read_meta(mngr, step):
+    meta = real(mngr, step)
+    return {**meta, "observation_size": {**meta["observation_size"],
+                                         "state": [999]}}
+
+  monkeypatch.setattr(checkpoint, "read_meta", read_meta)
+  code, err = _resume_copy(straight, tmp_path, capsys)
+  assert code == 2 and "\n" not in err, err
+  assert "--resume: checkpoint has observation sizes" in err and "999" in err
 
 
 def test_damaged_checkpoint_gives_a_clear_error(straight, tmp_path):
@@ -209,8 +244,18 @@ def test_cpu_warning_points_to_smoke(capsys):
   del ppo
 
 
-def test_paths_are_inside_the_repo():
-  assert pathlib.Path(config_lib.PRESET_DIR, "ascent.py").is_file()
+def test_presets_and_models_load_from_any_working_directory(tmp_path,
+                                                           monkeypatch):
+  from quadchair import constants  # pylint: disable=import-outside-toplevel
+  from quadchair import scene  # pylint: disable=import-outside-toplevel
+
+  monkeypatch.chdir(tmp_path)
+  root = constants.REPO_ROOT
+  assert (root / "pyproject.toml").is_file()
+  for path in (config_lib.PRESET_DIR, constants.ROBOT_XML):
+    assert path.is_absolute() and path.is_relative_to(root), path
+  assert config_lib.load_preset("smoke").name == "smoke"
+  assert scene.load_model_file(constants.ROBOT_XML).nu == 28
 
 
 def test_print_config_prints_the_resolved_config(capsys):
