@@ -79,6 +79,14 @@ def _digests(flat: dict) -> dict[str, str]:
   return {k: _sha256(v) for k, v in flat.items()}
 
 
+def fingerprint(tree) -> str:
+  """One SHA-256 over all arrays of `tree`: same weights, same id."""
+  h = hashlib.sha256()
+  for key, digest in sorted(digests(tree).items()):
+    h.update(f"{key}:{digest};".encode())
+  return h.hexdigest()
+
+
 def _verify(flat: dict, expected: dict | None, where: str) -> None:
   """Raises CheckpointError unless `flat`'s arrays match their digests."""
   if expected is None:

@@ -1,17 +1,18 @@
 """Evaluate a trained policy in C MuJoCo: success rates, comfort, videos.
 
-  python -m quadchair.evaluate CHECKPOINT --task ascent --episodes 200 \
-      --workers 2 --out report.json [--csv episodes.csv] [--video run.mp4]
-      [--riser 0.12] [--tread 0.30] [--steps 10] [--width 2.0]
-      [--mass 57] [--start-noise 0.15,10] [--config.env.KEY=VALUE ...]
-      [--mjx-episodes 64]
+  python -m quadchair.evaluate CHECKPOINT [--task ascent] [--episodes 200]
+      [--workers 2] [--out report.json] [--csv episodes.csv]
+      [--video run.mp4] [--riser 0.12] [--tread 0.30] [--steps 10]
+      [--width 2.0] [--mass 57] [--start-noise 0.15,10]
+      [--config.env.KEY=VALUE ...] [--mjx-episodes 64]
 
 CHECKPOINT is a training workdir, a checkpoints/<step> folder or an exported
 policy (models/policies/ascent). Episodes run in worker processes on CPU
 MuJoCo (`mj_step`) with the env's own TG / IK / observation code
 (quadchair.cpu_sim) and the policy's deterministic action; episode i uses
 seed `--seed + i`, so a report is reproducible and independent of the
-number of workers. The scene is the full-difficulty task unless overridden:
+number of workers. The task is the checkpoint's unless --task says
+otherwise; the scene is the full-difficulty task unless overridden:
 riser = the curriculum's maximum, goal 7 m, the heaviest passenger.
 
 A grid (`--grid cells.json`, see `run_grid`) runs many such cells as one
@@ -31,6 +32,8 @@ import tempfile
 import time
 
 import numpy as np
+
+from quadchair import validation
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -74,6 +77,7 @@ def env_config(meta: dict, sc: Scenario):
         f"the checkpoint was trained for {env.task!r}, not {sc.task!r}:"
         f" evaluate it with --task {env.task}"
     )
+  _check_numbers(sc)
   cur = env.curriculum
   cur.enabled = False
   cur.top_riser_jitter = 0.0
@@ -109,7 +113,34 @@ def env_config(meta: dict, sc: Scenario):
     except config_lib.ConfigError as e:
       raise EvalError(str(e)) from None
     env = wrapped.env
+  from quadchair import compat  # pylint: disable=import-outside-toplevel
+
+  compat.import_mjx_quietly()
+  from quadchair import env as env_lib  # pylint: disable=import-outside-toplevel
+
+  try:
+    validation.check_finite(env, "env")
+    env_lib.check_config(env)
+  except ValueError as e:
+    raise EvalError(str(e)) from None
   return env
+
+
+def _check_numbers(sc: Scenario) -> None:
+  """Finite scenario numbers, whole step counts, non-negative noise."""
+  flags = (("riser", sc.riser), ("tread", sc.tread), ("width", sc.width),
+           ("mass", sc.mass), ("start-noise", sc.start_xy),
+           ("start-noise", sc.start_yaw_deg))
+  for flag, value in flags:
+    if value is not None and not (validation.is_number(value)
+                                  and math.isfinite(value)):
+      raise EvalError(f"--{flag} {value}: must be a finite number")
+  if sc.steps is not None and not (
+      isinstance(sc.steps, int) and not isinstance(sc.steps, bool)
+      and sc.steps >= 1):
+    raise EvalError(f"--steps {sc.steps}: give a whole number of risers >= 1")
+  if min(sc.start_xy or 0, sc.start_yaw_deg or 0) < 0:
+    raise EvalError("--start-noise: XY_M and YAW_DEG must be >= 0")
 
 
 # --------------------------------------------------------------------------
@@ -242,11 +273,20 @@ _WORKER = None
 
 
 def _init_worker(path, scenario):
+  """Pool initializer; a failure is kept for `_run_seed` to raise.
+
+  A pool respawns a worker whose initializer raises, without end.
+  """
   global _WORKER  # pylint: disable=global-statement
-  _WORKER = Worker(path, scenario)
+  try:
+    _WORKER = Worker(path, scenario)
+  except Exception as e:  # pylint: disable=broad-except
+    _WORKER = e
 
 
 def _run_seed(seed):
+  if isinstance(_WORKER, Exception):
+    raise _WORKER
   return _WORKER.episode(seed)
 
 
@@ -347,6 +387,22 @@ def table(report: dict) -> str:
   return "\n".join(lines)
 
 
+def _strict(obj):
+  """`obj` with every non-finite float replaced by None."""
+  if isinstance(obj, float):
+    return obj if math.isfinite(obj) else None
+  if isinstance(obj, dict):
+    return {k: _strict(v) for k, v in obj.items()}
+  if isinstance(obj, (list, tuple)):
+    return [_strict(v) for v in obj]
+  return obj
+
+
+def to_json(obj) -> str:
+  """Strict JSON (no NaN or Infinity tokens: they become null)."""
+  return json.dumps(_strict(obj), indent=1, allow_nan=False)
+
+
 def _write_atomic(path: pathlib.Path, text: str):
   path.parent.mkdir(parents=True, exist_ok=True)
   with tempfile.NamedTemporaryFile("w", dir=path.parent, delete=False,
@@ -367,31 +423,30 @@ def write_csv(path: pathlib.Path, rows):
 
 def run_episodes(path, scenario: Scenario, episodes: int, workers: int,
                  seed: int, progress=True):
-  """Runs `episodes` seeded episodes; rows sorted by seed."""
+  """Runs `episodes` seeded episodes; rows sorted by seed.
+
+  The whole scenario is built here first (checkpoint, config, staircase,
+  sizes), so bad input fails in one line before any worker process starts.
+  """
   seeds = [seed + i for i in range(episodes)]
   import tqdm  # pylint: disable=import-outside-toplevel
 
+  worker = Worker(path, scenario)
   bar = tqdm.tqdm(total=episodes, unit="ep", disable=not progress)
+  rows = []
   if workers <= 1:
-    _init_worker(path, scenario)
-    rows = []
     for s in seeds:
-      rows.append(_run_seed(s))
+      rows.append(worker.episode(s))
       bar.update(1)
-    meta = _WORKER.meta
   else:
     ctx = multiprocessing.get_context("spawn")
     with ctx.Pool(workers, _init_worker, (str(path), scenario)) as pool:
-      rows = []
       for r in pool.imap_unordered(_run_seed, seeds):
         rows.append(r)
         bar.update(1)
-    from quadchair import checkpoint  # pylint: disable=import-outside-toplevel
-
-    meta = checkpoint.load_policy(path)[2]
   bar.close()
   rows.sort(key=lambda r: r["seed"])
-  return rows, meta
+  return rows, worker.meta
 
 
 def render_video(path, scenario: Scenario, seed: int, out: pathlib.Path,
@@ -489,6 +544,14 @@ GRID_AXES = ("task", "riser", "tread", "steps", "width", "mass", "seed")
 def grid_cells(spec: dict):
   """Cartesian product of the grid's axes, as (cell id, values) pairs."""
   axes = spec.get("axes", {})
+  if not isinstance(axes, dict):
+    raise EvalError("a grid's 'axes' must map axis names to lists of values")
+  bad = [a for a, v in axes.items() if not isinstance(v, list) or not v]
+  if bad:
+    raise EvalError(f"grid axis {bad[0]!r} must be a non-empty list")
+  seeds = axes.get("seed", [])
+  if not all(isinstance(v, int) and not isinstance(v, bool) for v in seeds):
+    raise EvalError("grid axis 'seed' takes whole numbers")
   unknown = sorted(set(axes) - set(GRID_AXES))
   if unknown:
     raise EvalError(
@@ -503,59 +566,120 @@ def grid_cells(spec: dict):
   return [(",".join(f"{k}={c[k]}" for k in names), c) for c in cells]
 
 
+def _grid_int(spec: dict, key: str, default: int) -> int:
+  value = spec.get(key, default)
+  if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+    raise EvalError(f"grid {key!r} must be a whole number >= 1, not {value!r}")
+  return value
+
+
+def _grid_sources(spec: dict, cells) -> dict:
+  """{task: (checkpoint path, identity)}; one-line errors before any cell.
+
+  The identity (path, env steps, a SHA-256 over the policy's arrays) keys
+  the cells: a retrained or replaced checkpoint gets fresh cells.
+  """
+  from quadchair import checkpoint  # pylint: disable=import-outside-toplevel
+
+  ckpt = spec.get("checkpoint")
+  out = {}
+  for task in sorted({c["task"] for _, c in cells}):
+    source = ckpt.get(task) if isinstance(ckpt, dict) else ckpt
+    if not isinstance(source, str):
+      raise EvalError(
+          f"grid has no checkpoint for task {task!r}: give \"checkpoint\":"
+          f" PATH or {{\"{task}\": PATH, ...}}"
+      )
+    _, params, meta = checkpoint.load_policy(source)
+    out[task] = (source, meta, {
+        "checkpoint": str(pathlib.Path(source).absolute()),
+        "env_steps": meta.get("env_steps"),
+        "policy_sha256": checkpoint.fingerprint(params),
+    })
+  return out
+
+
+def _cell_scenario(cell: dict) -> Scenario:
+  return Scenario(cell["task"], cell.get("riser"), cell.get("tread"),
+                  cell.get("steps"), cell.get("width"), cell.get("mass"))
+
+
+def _finished_cell(path: pathlib.Path, key: dict):
+  """The saved report of a cell if it was made for exactly `key`."""
+  try:
+    report = json.loads(path.read_text())
+  except (OSError, ValueError):
+    return None
+  if report.get("cell_key") != json.loads(json.dumps(key)):
+    print(f"{path.name}: made from another checkpoint, episode count or"
+          " seed; running it again", file=sys.stderr)
+    return None
+  return report
+
+
 def run_grid(spec: dict, out_dir: pathlib.Path, progress: bool = True):
   """Runs every cell not yet on disk; returns the combined table rows.
 
   spec = {"checkpoint": {"ascent": PATH, "descent": PATH} or PATH,
           "episodes": N, "workers": W, "axes": {"task": [...], "riser": [...],
           "mass": [...], "seed": [...]}}; a cell's episodes use seeds
-  seed * 100000 + i. Finished cells are kept in out_dir/cells/ and skipped
-  when the grid runs again, so an interrupted grid resumes.
+  seed * 100000 + i. Finished cells are kept in out_dir/cells/ (strict
+  JSON) with the key they were made for: the checkpoint's path, env steps
+  and policy digest, the episodes and the seed. A cell whose key still
+  matches is skipped when the grid runs again, so an interrupted grid
+  resumes; any other is run again.
   """
   cells = grid_cells(spec)
-  episodes = int(spec.get("episodes", 50))
-  workers = int(spec.get("workers", 1))
-  ckpt = spec.get("checkpoint")
+  episodes = _grid_int(spec, "episodes", 50)
+  workers = _grid_int(spec, "workers", 1)
+  sources = _grid_sources(spec, cells)
+  for _, cell in cells:  # every cell's numbers, before the first runs
+    env_config(sources[cell["task"]][1], _cell_scenario(cell))
   table_rows = []
   for cell_id, cell in cells:
+    source, _, identity = sources[cell["task"]]
+    seed = cell.get("seed", 0) * 100000
+    key = {**identity, "episodes": episodes, "seed": seed, "cell": cell}
     path = out_dir / "cells" / f"{cell_id}.json"
-    if path.is_file():
-      report = json.loads(path.read_text())
-    else:
-      task = cell["task"]
-      source = ckpt[task] if isinstance(ckpt, dict) else ckpt
-      if source is None:
-        raise EvalError(f"grid has no checkpoint for task {task!r}")
-      sc = Scenario(task, cell.get("riser"), cell.get("tread"),
-                    cell.get("steps"), cell.get("width"), cell.get("mass"))
-      rows, meta = run_episodes(source, sc, episodes, workers,
-                                int(cell.get("seed", 0)) * 100000,
+    report = _finished_cell(path, key) if path.is_file() else None
+    if report is None:
+      sc = _cell_scenario(cell)
+      rows, meta = run_episodes(source, sc, episodes, workers, seed,
                                 progress=progress)
-      report = summarize(rows, sc, meta)
-      report["rows"] = rows
-      _write_atomic(path, json.dumps(report, indent=1))
-    lo, hi = report["success_ci95"]
-    table_rows.append({
-        **cell,
-        "episodes": report["episodes"],
-        "success": round(report["success_rate"], 4),
-        "ci95_lo": round(lo, 4),
-        "ci95_hi": round(hi, 4),
-        "falls": report["falls"],
-        "timeouts": report["timeouts"],
-        "time_to_goal_s": (report["time_to_goal_s"] or {}).get("mean"),
-        "seat_pitch_peak_deg": report["seat_pitch_peak_deg"]["mean"],
-        "passenger_acc_z_rms": report["passenger_acc_z_rms"]["mean"],
-    })
+      report = {**summarize(rows, sc, meta), "rows": rows, "cell_key": key}
+      _write_atomic(path, to_json(report))
+    table_rows.append(_table_row(cell, report))
   write_csv(out_dir / "table.csv", table_rows)
   return table_rows
+
+
+def _table_row(cell: dict, report: dict) -> dict:
+  lo, hi = report["success_ci95"]
+
+  def mean(key):
+    return (report.get(key) or {}).get("mean")
+
+  return {
+      **cell,
+      "episodes": report["episodes"],
+      "success": round(report["success_rate"], 4),
+      "ci95_lo": round(lo, 4),
+      "ci95_hi": round(hi, 4),
+      "falls": report["falls"],
+      "timeouts": report["timeouts"],
+      "time_to_goal_s": mean("time_to_goal_s"),
+      "seat_pitch_peak_deg": mean("seat_pitch_peak_deg"),
+      "passenger_acc_z_rms": mean("passenger_acc_z_rms"),
+  }
 
 
 def _grid_main(args) -> int:
   try:
     spec = json.loads(args.grid.read_text())
-  except (OSError, json.JSONDecodeError) as e:
+  except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
     raise EvalError(f"cannot read grid {args.grid}: {e}") from None
+  if not isinstance(spec, dict):
+    raise EvalError(f"grid {args.grid}: give a JSON object (see --help)")
   out_dir = args.grid_dir or args.grid.with_suffix("")
   rows = run_grid(spec, out_dir, progress=not args.no_progress)
   keys = list(rows[0])
@@ -571,39 +695,76 @@ def _grid_main(args) -> int:
 # --------------------------------------------------------------------------
 
 
+class _HelpFormatter(argparse.RawDescriptionHelpFormatter,
+                     argparse.ArgumentDefaultsHelpFormatter):
+  """The module docstring as written; every flag's default, unless unset."""
+
+  def _get_help_string(self, action):
+    if action.default is None or action.default is False:
+      return action.help
+    return super()._get_help_string(action)
+
+
 def _parse(argv):
+  first, rest_of_doc = __doc__.split("\n", 1)
   p = argparse.ArgumentParser(
-      prog="python -m quadchair.evaluate", description=__doc__.splitlines()[0],
-      formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__,
+      prog="python -m quadchair.evaluate", description=first,
+      formatter_class=_HelpFormatter, epilog=rest_of_doc, allow_abbrev=False,
   )
-  p.add_argument("checkpoint", nargs="?")
-  p.add_argument("--task", choices=("ascent", "descent"))
-  p.add_argument("--episodes", type=int, default=100)
-  p.add_argument("--workers", type=int, default=1)
-  p.add_argument("--seed", type=int, default=0)
-  p.add_argument("--out", type=pathlib.Path)
-  p.add_argument("--csv", type=pathlib.Path)
-  p.add_argument("--video", type=pathlib.Path)
-  p.add_argument("--riser", type=float)
-  p.add_argument("--tread", type=float)
-  p.add_argument("--steps", type=int)
-  p.add_argument("--width", type=float)
-  p.add_argument("--mass", type=float)
-  p.add_argument("--start-noise", help="XY_M,YAW_DEG, e.g. 0.15,10")
+  p.add_argument("checkpoint", nargs="?",
+                 help="a training workdir, a checkpoints/<step> folder or an"
+                 " exported policy")
+  p.add_argument("--task", choices=("ascent", "descent"),
+                 help="the task to evaluate (default: the checkpoint's)")
+  p.add_argument("--episodes", type=int, default=100,
+                 help="episodes to run (seeds SEED .. SEED + N - 1)")
+  p.add_argument("--workers", type=int, default=1,
+                 help="worker processes, one CPU core each")
+  p.add_argument("--seed", type=int, default=0, help="seed of episode 0")
+  p.add_argument("--out", type=pathlib.Path,
+                 help="write the report here (strict JSON)")
+  p.add_argument("--csv", type=pathlib.Path,
+                 help="write one row per episode here")
+  p.add_argument("--video", type=pathlib.Path,
+                 help="render episode SEED to this MP4")
+  p.add_argument("--riser", type=float,
+                 help="riser height in m (default: the curriculum's maximum)")
+  p.add_argument("--tread", type=float,
+                 help="tread depth in m (default: the trained staircase's)")
+  p.add_argument("--steps", type=int,
+                 help="number of risers (default: the trained staircase's)")
+  p.add_argument("--width", type=float,
+                 help="stair width in m (default: the trained staircase's)")
+  p.add_argument("--mass", type=float,
+                 help="passenger mass in kg, (0, 200] (default: the"
+                 " curriculum's maximum)")
+  p.add_argument("--start-noise", metavar="XY_M,YAW_DEG",
+                 help="uniform start noise, e.g. 0.15,10 (default: the"
+                 " trained config's)")
   p.add_argument("--grid", type=pathlib.Path,
                  help="JSON grid of cells; see quadchair.evaluate.run_grid")
-  p.add_argument("--grid-dir", type=pathlib.Path)
+  p.add_argument("--grid-dir", type=pathlib.Path,
+                 help="where the grid's cells and table go (default: the"
+                 " grid file's path without .json)")
   p.add_argument("--mjx-episodes", type=int, default=0,
                  help="also run the first N episodes in MJX and report"
                  " whether the MJX and CPU success rates differ beyond the"
                  " sampling error")
-  p.add_argument("--no-progress", action="store_true")
+  p.add_argument("--no-progress", action="store_true",
+                 help="no progress bar")
+  p.add_argument("--print-config", action="store_true",
+                 help="print the evaluation env config (JSON) and exit")
   args, rest = p.parse_known_args(argv)
   extra = []
   for a in rest:
     if not a.startswith("--config.") or "=" not in a:
       raise EvalError(f"unknown argument {a!r}; see --help")
     key, raw = a[len("--config."):].split("=", 1)
+    if key.split(".", 1)[0] in ("ppo", "train"):
+      raise EvalError(
+          f"--config.{key}: evaluation overrides env settings only"
+          " (--config.env.KEY=VALUE)"
+      )
     extra.append((key, raw))
   return args, tuple(extra)
 
@@ -623,16 +784,22 @@ def main(argv=None) -> int:
   args, extra = _parse(sys.argv[1:] if argv is None else argv)
   if args.grid:
     return _grid_main(args)
-  if not args.checkpoint or not args.task:
-    raise EvalError("give CHECKPOINT and --task (ascent or descent)")
-  if args.episodes < 1 or args.workers < 1:
-    raise EvalError("--episodes and --workers must be at least 1")
+  if not args.checkpoint:
+    raise EvalError("give CHECKPOINT (a workdir, checkpoint or export)")
+  if args.episodes < 1 or args.workers < 1 or args.mjx_episodes < 0:
+    raise EvalError("--episodes and --workers must be at least 1,"
+                    " --mjx-episodes at least 0")
   path = pathlib.Path(args.checkpoint)
   from quadchair import checkpoint  # pylint: disable=import-outside-toplevel
 
   meta = checkpoint.load_policy(path)[2]  # fail fast, in one line
+  if args.task is None:
+    args.task = meta["config"]["env"]["task"]
   scenario = _scenario(args, extra)
-  env_config(meta, scenario)  # validates overrides before workers start
+  cfg = env_config(meta, scenario)  # validates overrides before workers start
+  if args.print_config:
+    print(json.dumps(cfg.to_dict(), indent=1))
+    return 0
   rows, meta = run_episodes(path, scenario, args.episodes, args.workers,
                             args.seed, progress=not args.no_progress)
   report = summarize(rows, scenario, meta)
@@ -648,7 +815,7 @@ def main(argv=None) -> int:
     print(f"MJX vs CPU success ({g['episodes']} episodes): {g['mjx_success']:.3f}"
           f" vs {g['cpu_success']:.3f}, gap {g['gap']:+.3f} ({flag})")
   if args.out:
-    _write_atomic(args.out, json.dumps(report, indent=1))
+    _write_atomic(args.out, to_json(report))
     print(f"wrote {args.out}")
   if args.csv:
     write_csv(args.csv, rows)
@@ -661,11 +828,14 @@ def main(argv=None) -> int:
 
 def run(argv=None) -> int:
   from quadchair import checkpoint  # pylint: disable=import-outside-toplevel
+  from quadchair import navigation  # pylint: disable=import-outside-toplevel
+  from quadchair import scene  # pylint: disable=import-outside-toplevel
   from quadchair import stairs  # pylint: disable=import-outside-toplevel
 
   try:
     return main(argv)
-  except (EvalError, checkpoint.CheckpointError, stairs.StairError) as e:
+  except (EvalError, checkpoint.CheckpointError, stairs.StairError,
+          scene.ModelError, navigation.NavigationError) as e:
     print(f"error: {e}", file=sys.stderr)
     return 2
 

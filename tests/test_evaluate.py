@@ -80,17 +80,32 @@ def test_one_or_two_workers_same_report(reports):
   assert _strip(reports["flat"][0]) == _strip(reports["flat_two_workers"][0])
 
 
-def test_report_has_the_wheelchair_numbers(reports):
-  rows, meta = reports["flat"]
-  report = evaluate.summarize(rows, evaluate.Scenario("ascent", riser=0.0),
-                              meta)
-  for key in ("success_rate", "success_ci95", "falls", "timeouts",
-              "time_to_goal_s", "distance_made_good_m", "seat_pitch_peak_deg",
-              "seat_roll_rms_deg", "passenger_acc_z_rms",
-              "passenger_acc_z_hz", "foot_slips", "trunk_contacts"):
-    assert key in report, key
+@pytest.mark.parametrize("name", ["flat", "near", "stairs"])
+def test_report_summarizes_its_rows(reports, name):
+  rows, meta = reports[name]
+  report = evaluate.summarize(rows, evaluate.Scenario("ascent"), meta)
+  wins = [r for r in rows if r["success"]]
+  assert report["episodes"] == len(rows) == 4
+  assert report["success_rate"] == len(wins) / 4
+  assert report["success_ci95"] == list(evaluate.wilson(len(wins), 4))
+  lo, hi = report["success_ci95"]
+  assert lo <= report["success_rate"] <= hi
+  assert report["falls"] == sum(r["fall"] for r in rows)
+  assert report["timeouts"] == sum(r["timeout"] for r in rows)
+  assert report["trunk_contacts"] == sum(r["trunk_contact"] for r in rows)
+  assert report["seeds"] == [0, 1, 2, 3]
+  if wins:
+    assert report["time_to_goal_s"]["mean"] == pytest.approx(
+        np.mean([r["time_s"] for r in wins]))
+  else:
+    assert report["time_to_goal_s"] is None
+  for key in ("seat_pitch_peak_deg", "seat_roll_rms_deg",
+              "passenger_acc_z_rms", "distance_made_good_m", "foot_slips"):
+    values = [r[key] for r in rows]
+    assert report[key]["mean"] == pytest.approx(np.mean(values)), key
+    assert report[key]["max"] == pytest.approx(np.max(values)), key
   text = evaluate.table(report)
-  assert "95% CI" in text
+  assert f"success             {report['success_rate']:.3f}  (95% CI" in text
 
 
 def test_wilson_interval():
@@ -109,34 +124,160 @@ def test_sampling_gap_flags_only_real_gaps():
   assert far["significant"]
 
 
-def test_resumed_grid_gives_the_same_table(zero_policy, tmp_path):
-  spec = {"checkpoint": str(zero_policy), "episodes": 2, "workers": 1,
+def _strict_json(text):
+  """json.loads that refuses NaN and Infinity (not JSON)."""
+  def refuse(token):
+    raise ValueError(f"{token} is not JSON")
+  return json.loads(text, parse_constant=refuse)
+
+
+@pytest.fixture
+def counted(monkeypatch, reports):
+  """Calls of evaluate.run_episodes, as (riser, episodes).
+
+  Each call returns `episodes` real rows from the flat runs at once: the
+  grid's bookkeeping is under test here, the episodes are tested above.
+  """
+  calls = []
+  rows, meta = reports["flat"]
+
+  def run_episodes(path, scenario, episodes, workers, seed, progress=True):
+    del path, workers, progress
+    calls.append((scenario.riser, episodes))
+    return [{**r, "seed": seed + i} for i, r in enumerate(rows[:episodes])], meta
+
+  monkeypatch.setattr(evaluate, "run_episodes", run_episodes)
+  return calls
+
+
+def test_resumed_grid_skips_finished_cells_and_reruns_stale_ones(
+    zero_policy, tmp_path, counted):
+  import shutil  # pylint: disable=import-outside-toplevel
+
+  from quadchair import checkpoint  # pylint: disable=import-outside-toplevel
+
+  policy = shutil.copytree(zero_policy, tmp_path / "policy")
+  out = tmp_path / "grid"
+  spec = {"checkpoint": str(policy), "episodes": 1, "workers": 1,
           "axes": {"task": ["ascent"], "riser": [0.0, 0.12]}}
-  first = evaluate.run_grid(spec, tmp_path, progress=False)
-  cells = sorted((tmp_path / "cells").iterdir())
+  first = evaluate.run_grid(spec, out, progress=False)
+  assert counted == [(0.0, 1), (0.12, 1)]
+  cells = sorted((out / "cells").iterdir())
   assert len(cells) == 2
+  for cell in cells:  # strict JSON, NaN written as null
+    report = _strict_json(cell.read_text())
+    assert report["cell_key"]["episodes"] == 1
   cells[1].unlink()  # as if the grid was interrupted before this cell
-  again = evaluate.run_grid(spec, tmp_path, progress=False)
-  assert first == again
-  assert (tmp_path / "table.csv").read_text().count("\n") == 3
+  counted.clear()
+  assert evaluate.run_grid(spec, out, progress=False) == first
+  assert counted == [(0.12, 1)]  # only the missing cell ran
+  counted.clear()
+  assert evaluate.run_grid(spec, out, progress=False) == first
+  assert not counted  # nothing left to run
+  assert (out / "table.csv").read_text().count("\n") == 3
+  # Another episode count: every cell again.
+  evaluate.run_grid({**spec, "episodes": 2}, out, progress=False)
+  assert counted == [(0.0, 2), (0.12, 2)]
+  # A retrained checkpoint at the same path: every cell again.
+  _, params, meta = checkpoint.load_policy(policy)
+  params = jax.tree_util.tree_map(lambda x: x + 1.0, params)
+  checkpoint.export_policy(policy, params, {**meta, "env_steps": 640},
+                           overwrite=True)
+  counted.clear()
+  evaluate.run_grid({**spec, "episodes": 2}, out, progress=False)
+  assert counted == [(0.0, 2), (0.12, 2)]
+  keys = [_strict_json(c.read_text())["cell_key"]
+          for c in sorted((out / "cells").iterdir())]
+  assert {k["env_steps"] for k in keys} == {640}
 
 
-def test_bad_input_is_clear_and_leaves_nothing(zero_policy, tmp_path, capsys):
+@pytest.mark.parametrize("workers", [1, 2])
+def test_bad_input_is_clear_and_loses_nothing(zero_policy, tmp_path, capsys,
+                                              workers):
   out = tmp_path / "report.json"
+  out.write_text("an earlier report")
+  ck, task = str(zero_policy), ["--task", "ascent"]
   cases = [
-      ([str(tmp_path / "missing"), "--task", "ascent"], "does not exist"),
-      ([str(zero_policy), "--task", "descent"], "trained for 'ascent'"),
-      ([str(zero_policy), "--task", "ascent", "--config.env.nope=1"],
-       "unknown config key"),
-      ([str(zero_policy), "--task", "ascent",
-        "--config.env.lidar.num_azimuth=8", "--episodes", "1"],
+      ([str(tmp_path / "missing"), *task], "does not exist"),
+      ([ck, "--task", "descent"], "trained for 'ascent'"),
+      ([ck, "--config.env.nope=1"], "unknown config key"),
+      ([ck, "--config.ppo.learning_rate=1"], "env settings only"),
+      ([ck, "--config.env.curriculum.kick_min=nan"],
+       "env.curriculum.kick_min=nan: must be a finite number"),
+      ([ck, "--config.env.sim_dt=0.003"], "must be a multiple of"),
+      ([ck, "--riser", "nan"], "--riser nan: must be a finite number"),
+      ([ck, "--riser", "inf"], "--riser inf: must be a finite number"),
+      ([ck, "--riser", "-0.1"], "must be >= 0"),
+      ([ck, "--mass", "inf"], "--mass inf: must be a finite number"),
+      ([ck, "--mass", "-5"], "passenger mass in (0, 200]"),
+      ([ck, "--tread", "nan"], "--tread nan: must be a finite number"),
+      ([ck, "--width", "inf"], "--width inf: must be a finite number"),
+      ([ck, "--steps", "0"], "--steps 0: give a whole number"),
+      ([ck, "--start-noise", "nan,10"], "--start-noise nan: must be"),
+      ([ck, "--start-noise=-1,10"], "must be >= 0"),
+      ([ck, "--episodes", "0"], "must be at least 1"),
+      ([ck, "--tread", "0.01"], "shorter than a toe"),  # caught by StairSpec
+      ([ck, "--config.env.lidar.num_azimuth=8"],
        "checkpoint expects observation sizes"),
   ]
-  for argv, message in cases:
-    code = evaluate.run([*argv, "--out", str(out), "--no-progress"])
+  for argv, message in cases:  # a case's own --episodes comes last, wins
+    code = evaluate.run(["--episodes", "1", *argv, "--workers", str(workers),
+                         "--out", str(out), "--no-progress"])
     err = capsys.readouterr().err.strip()
-    assert code == 2 and message in err and "\n" not in err, err
-    assert not out.exists()
+    assert code == 2 and message in err and "\n" not in err, (argv, err)
+    assert out.read_text() == "an earlier report"
+
+
+def test_two_workers_on_a_bad_staircase_fail_fast(zero_policy):
+  """The case that hung: a pool whose initializer fails respawns forever."""
+  import subprocess  # pylint: disable=import-outside-toplevel
+  import sys  # pylint: disable=import-outside-toplevel
+
+  proc = subprocess.run(
+      [sys.executable, "-m", "quadchair.evaluate", str(zero_policy),
+       "--tread", "0.01", "--workers", "2", "--episodes", "4",
+       "--no-progress"],
+      capture_output=True, text=True, timeout=120, check=False)
+  err = proc.stderr.strip().splitlines()
+  assert proc.returncode == 2 and err[-1].startswith("error: tread=0.01"), err
+
+
+def test_a_failing_worker_process_raises_instead_of_respawning(
+    zero_policy, monkeypatch):
+  monkeypatch.setattr(evaluate, "_WORKER", None)
+  scenario = evaluate.Scenario("ascent", tread=0.01)
+  evaluate._init_worker(str(zero_policy), scenario)  # pylint: disable=protected-access
+  with pytest.raises(Exception, match="shorter than a toe"):
+    evaluate._run_seed(0)  # pylint: disable=protected-access
+
+
+@pytest.mark.parametrize(
+    "spec, message",
+    [
+        ({"axes": {"task": ["descent"]}}, "no checkpoint for task 'descent'"),
+        ({"checkpoint": {"ascent": "CK"}, "axes": {"task": ["descent"]}},
+         "no checkpoint for task 'descent'"),
+        ({"checkpoint": "CK", "axes": {"task": ["ascent"], "riser": 0.1}},
+         "grid axis 'riser' must be a non-empty list"),
+        ({"checkpoint": "CK", "axes": {"task": ["ascent"], "seed": [0.5]}},
+         "takes whole numbers"),
+        ({"checkpoint": "CK", "episodes": "many",
+          "axes": {"task": ["ascent"]}}, "'episodes' must be a whole number"),
+        ({"checkpoint": "CK", "axes": {"task": ["ascent"],
+                                       "riser": [0.0, float("nan")]}},
+         "--riser nan: must be a finite number"),
+        ([1, 2], "give a JSON object"),
+    ],
+)
+def test_bad_grids_are_one_line_before_any_cell_runs(
+    zero_policy, tmp_path, capsys, counted, spec, message):
+  text = json.dumps(spec).replace('"CK"', json.dumps(str(zero_policy)))
+  grid = tmp_path / "grid.json"
+  grid.write_text(text)
+  code = evaluate.run(["--grid", str(grid), "--no-progress"])
+  err = capsys.readouterr().err.strip()
+  assert code == 2 and message in err and "\n" not in err, err
+  assert not counted and not (tmp_path / "grid").exists()
 
 
 def test_mjx_and_cpu_agree_on_the_first_decisions():
@@ -171,10 +312,14 @@ def test_mjx_and_cpu_agree_on_the_first_decisions():
                                                 abs=1e-4)
 
 
-def test_report_json_roundtrip(reports, tmp_path):
+def test_report_is_strict_json(reports):
   rows, meta = reports["stairs"]
   report = evaluate.summarize(rows, evaluate.Scenario("ascent", riser=0.12),
                               meta)
-  path = tmp_path / "r.json"
-  evaluate._write_atomic(path, json.dumps(report))  # pylint: disable=protected-access
-  assert json.loads(path.read_text())["episodes"] == 4
+  report["rows"] = rows
+  assert any(math.isnan(r["time_to_goal_s"]) for r in rows)  # NaN inside
+  back = _strict_json(evaluate.to_json(report))
+  assert back["episodes"] == 4 and back["seeds"] == [0, 1, 2, 3]
+  assert [r["time_to_goal_s"] for r in back["rows"]] == [
+      None if math.isnan(r["time_to_goal_s"]) else r["time_to_goal_s"]
+      for r in rows]
