@@ -1,7 +1,7 @@
 """The whole trip in CPU MuJoCo: drive, find the stairs, climb, drive on.
 
-  python -m quadchair.trip --task ascent --policy models/policies/ascent \
-      --out runs/trip_ascent [--seed 0] [--mass 57] [--riser 0.12] \
+  python -m quadchair.trip --task ascent --policy models/policies/ascent \\
+      --out runs/trip_ascent [--seed 0] [--mass 57] [--riser 0.12] \\
       [--climb-goal-index I] [--fps 10] [--no-video]
 
 writes OUT/report.json and OUT/trip.mp4; exits 0 when the trip reached its
@@ -128,9 +128,13 @@ def trip_spec(riser: float = 0.12, floor_length: float = 8.0,
                           landing_length=landing_length, **kw)
 
 
+class TripError(ValueError):
+  """Bad trip input (task, passenger, policy...); says what to change."""
+
+
 @dataclasses.dataclass(frozen=True)
 class TripConfig:
-  """What to run. Lengths in m, mass in kg."""
+  """What to run. Lengths in m, mass in kg; checked on construction."""
 
   task: str = "ascent"
   spec: stairs.StairSpec = dataclasses.field(default_factory=trip_spec)
@@ -142,13 +146,25 @@ class TripConfig:
   width: int = 480
   height: int = 360
 
+  def __post_init__(self):
+    if self.task not in ("ascent", "descent"):
+      raise TripError(f"task {self.task!r}: use ascent or descent")
+    if not (math.isfinite(self.mass) and 0 < self.mass <= 200):
+      raise TripError(
+          f"mass={self.mass} kg: give a passenger mass in (0, 200] kg")
+    if not (math.isfinite(self.fps) and self.fps >= 0):
+      raise TripError(f"fps={self.fps}: give video frames per second >= 0")
+    if self.climb_goal_index is not None and self.climb_goal_index < 0:
+      raise TripError(
+          f"climb_goal_index={self.climb_goal_index}: must be >= 0")
+
 
 def env_config(task: str, spec: stairs.StairSpec, base=None):
   """The stair env's config on the trip scene; `base` = a trained env's."""
   c = env_lib.default_config(task) if base is None else (
       ml_collections.ConfigDict(base.to_dict()))
   if c.task != task:
-    raise ValueError(
+    raise TripError(
         f"the policy was trained for {c.task!r}, not {task!r}: run the trip"
         f" with --task {c.task}"
     )
@@ -486,7 +502,7 @@ class Trip:
     self.goal_index = last if cfg.climb_goal_index is None else (
         cfg.climb_goal_index)
     if not 0 <= self.goal_index <= last:
-      raise ValueError(f"climb_goal_index must lie in [0, {last}]")
+      raise TripError(f"climb_goal_index must lie in [0, {last}]")
     self.riser = cfg.spec.riser
     # The travel direction along x, the stairs' start, the trip's ends.
     self.travel = -1.0 if self.descent else 1.0
@@ -879,7 +895,7 @@ def run(cfg: TripConfig, policy: Policy, env_cfg=None, out_dir=None,
 def load_policy(path, task: str | None = None):
   """(policy obs -> action, the trained env config) from a checkpoint.
 
-  Raises ValueError (checkpoint.CheckpointError) with a one-line reason.
+  Raises checkpoint.CheckpointError or TripError with a one-line reason.
   """
   from quadchair import checkpoint  # pylint: disable=import-outside-toplevel
   from quadchair import ppo  # pylint: disable=import-outside-toplevel
@@ -887,7 +903,7 @@ def load_policy(path, task: str | None = None):
   networks, params, meta = checkpoint.load_policy(path)
   env_cfg = ml_collections.ConfigDict(meta["config"]).env
   if task is not None and env_cfg.task != task:
-    raise ValueError(
+    raise TripError(
         f"{path} was trained for {env_cfg.task!r}, not {task!r}: run the"
         f" trip with --task {env_cfg.task}"
     )
@@ -898,29 +914,41 @@ def load_policy(path, task: str | None = None):
 
 
 def main(argv=None):
-  p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+  from quadchair import checkpoint  # pylint: disable=import-outside-toplevel
+  from quadchair import navigation  # pylint: disable=import-outside-toplevel
+
+  first, rest = __doc__.split("\n", 1)
+  p = argparse.ArgumentParser(
+      prog="python -m quadchair.trip", description=first, epilog=rest,
+      formatter_class=argparse.RawDescriptionHelpFormatter,
+      allow_abbrev=False,
+  )
   p.add_argument("--task", required=True, choices=("ascent", "descent"))
   p.add_argument("--policy", required=True,
                  help="trained policy: workdir, checkpoint or export")
-  p.add_argument("--out", required=True, type=pathlib.Path)
-  p.add_argument("--seed", type=int, default=0)
-  p.add_argument("--mass", type=float, default=57.0, help="passenger (kg)")
-  p.add_argument("--riser", type=float, default=0.12, help="riser (m)")
+  p.add_argument("--out", required=True, type=pathlib.Path,
+                 help="folder for report.json and trip.mp4")
+  p.add_argument("--seed", type=int, default=0, help="(default: 0)")
+  p.add_argument("--mass", type=float, default=57.0,
+                 help="passenger (kg), in (0, 200] (default: 57)")
+  p.add_argument("--riser", type=float, default=0.12,
+                 help="riser (m) (default: 0.12)")
   p.add_argument("--climb-goal-index", type=int, default=None,
                  help="the env's goal distance index for the climb"
                  " (default: the last, 7 m)")
   p.add_argument("--fps", type=float, default=10.0,
-                 help="video frames per simulated second")
-  p.add_argument("--no-video", action="store_true")
+                 help="video frames per simulated second (default: 10)")
+  p.add_argument("--no-video", action="store_true", help="no trip.mp4")
   args = p.parse_args(argv)
   try:
-    policy, env_cfg = load_policy(args.policy, args.task)
     cfg = TripConfig(task=args.task, spec=trip_spec(riser=args.riser),
                      mass=args.mass, seed=args.seed,
                      climb_goal_index=args.climb_goal_index,
                      fps=0.0 if args.no_video else args.fps)
+    policy, env_cfg = load_policy(args.policy, args.task)
     report = run(cfg, policy, env_cfg, args.out, str(args.policy))
-  except ValueError as e:
+  except (TripError, checkpoint.CheckpointError, stairs.StairError,
+          scene.ModelError, navigation.NavigationError) as e:
     p.exit(2, f"error: {e}\n")
   print(json.dumps({k: report[k] for k in ("task", "success", "failure",
                                             "time_s")}))

@@ -203,3 +203,64 @@ def test_cli_rejects_a_missing_policy_or_the_wrong_task(zero_policy,
                "--out", str(tmp_path)])
   assert e.value.code == 2
   assert "trained for 'ascent'" in capsys.readouterr().err
+
+
+@pytest.fixture(scope="module")
+def cli_descent(tmp_path_factory):
+  """The descent trip through the CLI: a zero descent policy, riser 0."""
+  cfg = config_lib.base_config("descent")
+  cfg.ppo.policy_hidden_layer_sizes = (8,)
+  cfg.ppo.value_hidden_layer_sizes = (8,)
+  policy = export_zero_policy(cfg, tmp_path_factory.mktemp("zero_descent")
+                              / "policy")
+  out = tmp_path_factory.mktemp("trip_descent")
+  code = trip.main(["--task", "descent", "--policy", str(policy),
+                    "--out", str(out), "--riser", "0",
+                    "--climb-goal-index", "1", "--no-video"])
+  return code, out, json.loads((out / "report.json").read_text())
+
+
+def test_cli_descent_runs_every_phase_backwards(cli_descent):
+  code, out, report = cli_descent
+  assert report["success"], report["failure"]
+  assert code == 0 and report["task"] == "descent"
+  assert report["phases_run"] == list(trip.PHASES)
+  assert sorted(p.name for p in out.iterdir()) == ["report.json"]  # no video
+  # Descent ends on the floor, behind (-x of) where the climb began.
+  assert report["goal_xy"][0] < report["events"]["walk_start_x"]
+  assert report["final_xy"][0] == pytest.approx(report["goal_xy"][0],
+                                                abs=GOAL_TOL)
+  assert report["phases"]["climb"]["duration_s"] > 0
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--mass", "-5"], "mass=-5.0 kg: give a passenger mass in (0, 200]"),
+        (["--mass", "nan"], "mass=nan kg"),
+        (["--mass", "inf"], "mass=inf kg"),
+        (["--riser", "nan"], "riser=nan: must be a finite number"),
+        (["--fps", "-1"], "fps=-1.0"),
+        (["--climb-goal-index", "-1"], "climb_goal_index=-1"),
+        (["--climb-goal-index", "99"], "climb_goal_index must lie in"),
+    ],
+)
+def test_cli_bad_numbers_are_one_line(zero_policy, tmp_path, capsys, argv,
+                                      message):
+  with pytest.raises(SystemExit) as e:
+    trip.main(["--task", "ascent", "--policy", str(zero_policy),
+               "--out", str(tmp_path / "out"), *argv])
+  err = capsys.readouterr().err.strip()
+  assert e.value.code == 2 and message in err and "\n" not in err, err
+  assert not (tmp_path / "out").exists()
+
+
+def test_cli_does_not_call_its_own_errors_bad_input(zero_policy, tmp_path,
+                                                     monkeypatch):
+  def broken(*args, **kw):
+    raise ValueError("an internal error")
+
+  monkeypatch.setattr(trip, "run", broken)
+  with pytest.raises(ValueError, match="an internal error"):
+    trip.main(["--task", "ascent", "--policy", str(zero_policy),
+               "--out", str(tmp_path), "--no-video"])
