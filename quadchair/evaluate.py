@@ -705,7 +705,7 @@ class _HelpFormatter(argparse.RawDescriptionHelpFormatter,
     return super()._get_help_string(action)
 
 
-def _parse(argv):
+def _parser() -> argparse.ArgumentParser:
   first, rest_of_doc = __doc__.split("\n", 1)
   p = argparse.ArgumentParser(
       prog="python -m quadchair.evaluate", description=first,
@@ -754,7 +754,11 @@ def _parse(argv):
                  help="no progress bar")
   p.add_argument("--print-config", action="store_true",
                  help="print the evaluation env config (JSON) and exit")
-  args, rest = p.parse_known_args(argv)
+  return p
+
+
+def _parse(argv):
+  args, rest = _parser().parse_known_args(argv)
   extra = []
   for a in rest:
     if not a.startswith("--config.") or "=" not in a:

@@ -1,5 +1,6 @@
 """Test-wide settings and the tiny training run several test files share."""
 
+import json
 import os
 import subprocess
 import sys
@@ -100,3 +101,11 @@ def export_zero_policy(cfg, out):
           "action_size": env.action_size, "device_count": 1, "env_steps": 0}
   checkpoint.export_policy(out, params, meta)
   return out
+
+
+def strict_json(text):
+  """json.loads that refuses the NaN and Infinity tokens (not JSON)."""
+  def refuse(token):
+    raise ValueError(f"{token} is not JSON")
+
+  return json.loads(text, parse_constant=refuse)

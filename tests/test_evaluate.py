@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from conftest import export_zero_policy
+from conftest import strict_json
 from conftest import tiny_config
 from quadchair import cpu_sim
 from quadchair import curriculum
@@ -124,13 +125,6 @@ def test_sampling_gap_flags_only_real_gaps():
   assert far["significant"]
 
 
-def _strict_json(text):
-  """json.loads that refuses NaN and Infinity (not JSON)."""
-  def refuse(token):
-    raise ValueError(f"{token} is not JSON")
-  return json.loads(text, parse_constant=refuse)
-
-
 @pytest.fixture
 def counted(monkeypatch, reports):
   """Calls of evaluate.run_episodes, as (riser, episodes).
@@ -165,7 +159,7 @@ def test_resumed_grid_skips_finished_cells_and_reruns_stale_ones(
   cells = sorted((out / "cells").iterdir())
   assert len(cells) == 2
   for cell in cells:  # strict JSON, NaN written as null
-    report = _strict_json(cell.read_text())
+    report = strict_json(cell.read_text())
     assert report["cell_key"]["episodes"] == 1
   cells[1].unlink()  # as if the grid was interrupted before this cell
   counted.clear()
@@ -186,7 +180,7 @@ def test_resumed_grid_skips_finished_cells_and_reruns_stale_ones(
   counted.clear()
   evaluate.run_grid({**spec, "episodes": 2}, out, progress=False)
   assert counted == [(0.0, 2), (0.12, 2)]
-  keys = [_strict_json(c.read_text())["cell_key"]
+  keys = [strict_json(c.read_text())["cell_key"]
           for c in sorted((out / "cells").iterdir())]
   assert {k["env_steps"] for k in keys} == {640}
 
@@ -312,13 +306,13 @@ def test_mjx_and_cpu_agree_on_the_first_decisions():
                                                 abs=1e-4)
 
 
-def test_report_is_strict_json(reports):
+def test_report_isstrict_json(reports):
   rows, meta = reports["stairs"]
   report = evaluate.summarize(rows, evaluate.Scenario("ascent", riser=0.12),
                               meta)
   report["rows"] = rows
   assert any(math.isnan(r["time_to_goal_s"]) for r in rows)  # NaN inside
-  back = _strict_json(evaluate.to_json(report))
+  back = strict_json(evaluate.to_json(report))
   assert back["episodes"] == 4 and back["seeds"] == [0, 1, 2, 3]
   assert [r["time_to_goal_s"] for r in back["rows"]] == [
       None if math.isnan(r["time_to_goal_s"]) else r["time_to_goal_s"]
