@@ -274,6 +274,7 @@ def test_bad_grids_are_one_line_before_any_cell_runs(
   assert not counted and not (tmp_path / "grid").exists()
 
 
+@pytest.mark.slow
 def test_mjx_and_cpu_agree_on_the_first_decisions():
   """Same start, same random actions: MJX (float32) vs C MuJoCo (float64).
 

@@ -142,6 +142,7 @@ def test_scene_heights_and_goal_match_request():
   assert built.surface_height(0.5 * 0.28, 0.0, 0.05) == pytest.approx(0.05)
 
 
+@pytest.mark.slow
 def test_mjx_and_mujoco_agree_for_20_steps():
   """Same state, same controls: MJX (float32) tracks C MuJoCo (float64).
 

@@ -13,6 +13,7 @@ import pytest
 NOTEBOOKS = pathlib.Path(__file__).resolve().parent.parent / "notebooks"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["rewards", "curriculum", "rollout"])
 def test_notebook_runs(name, straight, monkeypatch):
   monkeypatch.setenv("QUADCHAIR_RUN", str(straight))

@@ -29,6 +29,7 @@ def _policy_leaves(path):
   return jax.tree_util.tree_leaves(params), meta
 
 
+@pytest.mark.slow
 def test_tiny_run_trains_checkpoints_and_logs(straight):
   steps = sorted(int(p.name) for p in (straight / "checkpoints").iterdir()
                  if p.name.isdigit())
@@ -44,6 +45,7 @@ def test_tiny_run_trains_checkpoints_and_logs(straight):
   assert summary["env_steps"] == 4 * PER_ITER and not summary["stopped_early"]
 
 
+@pytest.mark.slow
 def test_resume_matches_uninterrupted_run(straight, cache_env, tmp_path):
   train_tiny(cache_env, tmp_path, f"--config.ppo.num_timesteps={2 * PER_ITER}",
          f"--config.train.checkpoint_every_steps={2 * PER_ITER}")
@@ -58,6 +60,7 @@ def test_resume_matches_uninterrupted_run(straight, cache_env, tmp_path):
     np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
 
 
+@pytest.mark.slow
 def test_checkpoint_loads_for_inference(straight):
   from quadchair import env as env_lib  # pylint: disable=import-outside-toplevel
   from quadchair import ppo  # pylint: disable=import-outside-toplevel
@@ -73,6 +76,7 @@ def test_checkpoint_loads_for_inference(straight):
   assert np.all(np.isfinite(np.asarray(action)))
 
 
+@pytest.mark.slow
 def test_existing_workdir_is_never_overwritten(straight, cache_env):
   before = sorted(p.name for p in (straight / "checkpoints").iterdir())
   proc = train_tiny(cache_env, straight, check=False)
@@ -81,6 +85,7 @@ def test_existing_workdir_is_never_overwritten(straight, cache_env):
   assert sorted(p.name for p in (straight / "checkpoints").iterdir()) == before
 
 
+@pytest.mark.slow
 def test_resume_with_other_config_is_refused(straight, cache_env):
   proc = train_tiny(cache_env, straight, "--resume",
                 "--config.ppo.learning_rate=0.5", check=False)
@@ -100,6 +105,7 @@ def _resume_copy(straight, tmp_path, capsys):
   return code, capsys.readouterr().err.strip()
 
 
+@pytest.mark.slow
 def test_resume_on_another_device_count_is_refused(straight, tmp_path,
                                                     capsys, monkeypatch):
   monkeypatch.setattr(jax, "local_devices", lambda: [object(), object()])
@@ -108,6 +114,7 @@ def test_resume_on_another_device_count_is_refused(straight, tmp_path,
   assert "written on 1 devices, this machine has 2" in err
 
 
+@pytest.mark.slow
 def test_resume_with_another_observation_size_is_refused(straight, tmp_path,
                                                          capsys, monkeypatch):
   # The config is the same but the env's observation layout changed (as a
@@ -125,6 +132,7 @@ def test_resume_with_another_observation_size_is_refused(straight, tmp_path,
   assert "--resume: checkpoint has observation sizes" in err and "999" in err
 
 
+@pytest.mark.slow
 def test_damaged_checkpoint_gives_a_clear_error(straight, tmp_path):
   import shutil  # pylint: disable=import-outside-toplevel
 
@@ -140,6 +148,7 @@ def test_damaged_checkpoint_gives_a_clear_error(straight, tmp_path):
     checkpoint.load_policy(tmp_path / "nowhere")
 
 
+@pytest.mark.slow
 def test_sigterm_writes_a_loadable_checkpoint(cache_env, tmp_path):
   cmd = [sys.executable, "-m", "quadchair.train", *TINY,
          f"--workdir={tmp_path}", "--config.ppo.num_timesteps=100000000",
@@ -168,6 +177,7 @@ def test_sigterm_writes_a_loadable_checkpoint(cache_env, tmp_path):
   assert leaves
 
 
+@pytest.mark.slow
 def test_two_host_devices(cache_env, tmp_path):
   env = {**cache_env,
          "XLA_FLAGS": "--xla_force_host_platform_device_count=2"}

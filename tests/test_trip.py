@@ -54,6 +54,7 @@ def flat_run():
   return _phases("ascent", 0.0)
 
 
+@pytest.mark.slow
 def test_lidar_finds_the_stairs(stairs_run):
   t, ev, _ = stairs_run
   assert ev["stop_source"] == "lidar"
@@ -68,12 +69,14 @@ def test_lidar_finds_the_stairs(stairs_run):
   assert -LIDAR_TOL <= last <= 0.005
 
 
+@pytest.mark.slow
 def test_drive_stops_where_the_policy_starts(stairs_run):
   _, ev, _ = stairs_run
   assert abs(ev["stop_x"] - ev["stop_target_x"]) <= STOP_TOL
   assert abs(ev["walk_start_x"] - ev["walk_start_target_x"]) <= WALK_START_TOL
 
 
+@pytest.mark.slow
 def test_transitions_keep_the_bounds(stairs_run):
   _, _, report = stairs_run
   for name in ("to_walk", "to_wheel"):
@@ -86,12 +89,14 @@ def test_transitions_keep_the_bounds(stairs_run):
         wheeled.TRANSITION_MAX_SEAT_PITCH)
 
 
+@pytest.mark.slow
 def test_drive_to_goal_stops_in_the_goal(stairs_run):
   t, _, report = stairs_run
   assert np.all(t.goal_offset() <= GOAL_TOL)
   assert report["success"], report["failure"]
 
 
+@pytest.mark.slow
 def test_report_has_energy_and_comfort_per_phase(stairs_run):
   _, _, report = stairs_run
   for name in ("drive", "to_walk", "to_wheel", "drive_goal"):
@@ -106,6 +111,7 @@ def test_report_has_energy_and_comfort_per_phase(stairs_run):
   assert wheels["passenger_acc_z_rms"] < 0.2
 
 
+@pytest.mark.slow
 def test_riser_zero_stops_by_the_map(flat_run):
   t, ev, report = flat_run
   assert ev["stop_source"] == "map"
@@ -169,6 +175,7 @@ def cli_trip(zero_policy, tmp_path_factory):
   return code, out, json.loads((out / "report.json").read_text())
 
 
+@pytest.mark.slow
 def test_cli_runs_every_phase_and_writes_report_and_video(cli_trip):
   code, out, report = cli_trip
   assert report["success"], report["failure"]
@@ -191,6 +198,7 @@ def test_cli_runs_every_phase_and_writes_report_and_video(cli_trip):
   assert report["transitions"]["to_wheel"]["within_bounds"]
 
 
+@pytest.mark.slow
 def test_cli_rejects_a_missing_policy_or_the_wrong_task(zero_policy,
                                                          tmp_path, capsys):
   with pytest.raises(SystemExit) as e:
@@ -220,6 +228,7 @@ def cli_descent(tmp_path_factory):
   return code, out, json.loads((out / "report.json").read_text())
 
 
+@pytest.mark.slow
 def test_cli_descent_runs_every_phase_backwards(cli_descent):
   code, out, report = cli_descent
   assert report["success"], report["failure"]
@@ -233,6 +242,7 @@ def test_cli_descent_runs_every_phase_backwards(cli_descent):
   assert report["phases"]["climb"]["duration_s"] > 0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "argv, message",
     [
@@ -255,6 +265,7 @@ def test_cli_bad_numbers_are_one_line(zero_policy, tmp_path, capsys, argv,
   assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.slow
 def test_cli_does_not_call_its_own_errors_bad_input(zero_policy, tmp_path,
                                                      monkeypatch):
   def broken(*args, **kw):

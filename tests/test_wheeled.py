@@ -104,6 +104,7 @@ def drives():
   return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(COMMANDS))
 def test_drive_tracks_the_command(drives, name):
   run = drives[name]
@@ -121,6 +122,7 @@ def test_drive_tracks_the_command(drives, name):
     assert np.max(np.abs(twist[:, i])) <= bound, (name, i)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(COMMANDS))
 def test_drive_rolls_level_on_four_wheels(drives, name):
   run = drives[name]
@@ -130,6 +132,7 @@ def test_drive_rolls_level_on_four_wheels(drives, name):
   assert not np.any(run.array("toes")), "a toe touched the floor"
 
 
+@pytest.mark.slow
 def test_drive_reaches_speed_within_two_seconds_not_at_once(drives):
   run = drives["forward"]
   t = run.array("t") - run.t0
@@ -173,6 +176,7 @@ def transitions(request):
   }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("which", ["walk", "wheel"])
 def test_transition_keeps_trunk_and_seat_within_bounds(transitions, which):
   run = transitions["run"]
@@ -185,6 +189,7 @@ def test_transition_keeps_trunk_and_seat_within_bounds(transitions, which):
   assert seat <= wheeled.TRANSITION_MAX_SEAT_PITCH, math.degrees(seat)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("which", ["walk", "wheel"])
 def test_transition_keeps_four_legs_on_the_floor(transitions, which):
   run = transitions["run"]
@@ -197,6 +202,7 @@ def test_transition_keeps_four_legs_on_the_floor(transitions, which):
   assert np.min(z) > 0.33 and np.max(z) < 0.52
 
 
+@pytest.mark.slow
 def test_transitions_end_in_the_right_posture(transitions):
   run = transitions["run"]
   # Walking: on the four toes, wheels clear; back on wheels: the reverse.
@@ -241,6 +247,7 @@ def chair_moves(request):
   return run, descent, moves
 
 
+@pytest.mark.slow
 def test_chair_pose_seat_pitch_follows_the_documented_bounds(chair_moves):
   run, descent, moves = chair_moves
   seat = run.array("seat")
@@ -258,6 +265,7 @@ def test_chair_pose_seat_pitch_follows_the_documented_bounds(chair_moves):
     assert np.max(rate) <= bound, (a, b, math.degrees(np.max(rate)))
 
 
+@pytest.mark.slow
 def test_chair_poses_reach_their_nominal_seat_pitch(chair_moves):
   _, descent, moves = chair_moves
   nominal = {"ride": 0.0, "forward_tilt": -wheeled.FORWARD_TILT,
@@ -266,6 +274,7 @@ def test_chair_poses_reach_their_nominal_seat_pitch(chair_moves):
     assert wheeled.chair_seat_pitch(qb, descent) == pytest.approx(nominal[b])
 
 
+@pytest.mark.slow
 def test_chair_moves_keep_the_robot_level_on_its_wheels(chair_moves):
   run, _, _ = chair_moves
   assert np.max(np.abs(run.array("pitch"))) <= LEVEL_DRIVING
@@ -321,4 +330,16 @@ def test_wheeled_posture_clears_the_toes():
   assert geom.toe_clearance(geom.fold_knee) > 0.05
   assert geom.shank_clearance(geom.fold_knee) > 0.02
   assert geom.ride_height == pytest.approx(0.5)
-  assert constants.WHEEL_JOINTS  # names resolved from the MJCF
+
+
+def test_wheel_joints_are_velocity_driven_hinges_in_the_mjcf():
+  model = scene.load_model_file(constants.ROBOT_XML)
+  assert len(constants.WHEEL_JOINTS) == len(constants.LEGS) == 4
+  for name in constants.WHEEL_JOINTS:
+    joint = model.joint(name)  # KeyError if the MJCF lacks it
+    assert model.jnt_type[joint.id] == mujoco.mjtJoint.mjJNT_HINGE, name
+    act = model.actuator(name)
+    assert model.actuator_trnid[act.id, 0] == joint.id, name
+    # A velocity servo: the bias feeds back the joint velocity, not position.
+    assert model.actuator_biasprm[act.id, 1] == 0, name
+    assert model.actuator_biasprm[act.id, 2] < 0, name
