@@ -63,11 +63,25 @@ def _flat(tree) -> dict[str, np.ndarray]:
 
 
 def _sha256(x) -> str:
-  """Digest of an array's dtype, shape and bytes."""
+  """'DTYPE:HEX', the SHA-256 of an array's dtype, shape and bytes.
+
+  The dtype leads so that an array restored as another dtype (orbax casts
+  to the template's: a float32 scalar comes back float64) is cast back
+  before it is checked.
+  """
   x = np.ascontiguousarray(x)
   h = hashlib.sha256(f"{x.dtype.str}{x.shape}".encode())
   h.update(x.tobytes())
-  return h.hexdigest()
+  return f"{x.dtype.str}:{h.hexdigest()}"
+
+
+def _matches(x, digest) -> bool:
+  dtype = str(digest).split(":", 1)[0]
+  try:
+    x = np.asarray(x).astype(dtype, copy=False)
+  except TypeError:
+    return False
+  return _sha256(x) == digest
 
 
 def digests(tree) -> dict[str, str]:
@@ -91,16 +105,15 @@ def _verify(flat: dict, expected: dict | None, where: str) -> None:
   """Raises CheckpointError unless `flat`'s arrays match their digests."""
   if expected is None:
     return  # written before digests existed: loads unverified
-  got = _digests(flat)
-  if set(got) != set(expected):
+  if set(flat) != set(expected):
     raise CheckpointError(
-        f"{where} holds {len(got)} arrays, its metadata lists"
+        f"{where} holds {len(flat)} arrays, its metadata lists"
         f" {len(expected)}: it was written by another layout or is damaged"
     )
-  bad = [k for k in sorted(got) if got[k] != expected[k]]
+  bad = [k for k in sorted(flat) if not _matches(flat[k], expected[k])]
   if bad:
     raise CheckpointError(
-        f"{where}: {len(bad)} of {len(got)} arrays (first: #{int(bad[0])})"
+        f"{where}: {len(bad)} of {len(flat)} arrays (first: #{int(bad[0])})"
         " differ from their SHA-256 in the metadata: the files are damaged;"
         " restore them from a copy or use another checkpoint"
     )

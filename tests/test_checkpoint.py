@@ -59,8 +59,10 @@ def test_export_has_a_digest_per_array_and_loads(exported):
   leaves = jax.tree_util.tree_leaves(params)
   digests = meta["sha256"]["policy"]
   assert len(digests) == len(leaves) > 10
-  assert len(set(digests.values())) > 1 and all(
-      len(d) == 64 for d in digests.values())
+  assert len(set(digests.values())) > 1
+  for leaf, digest in zip(leaves, (digests[k] for k in sorted(digests))):
+    dtype, hexdigest = digest.split(":")
+    assert dtype == np.asarray(leaf).dtype.str and len(hexdigest) == 64
 
 
 def test_flipped_bytes_in_an_array_chunk_are_caught(copy):
@@ -71,7 +73,7 @@ def test_flipped_bytes_in_an_array_chunk_are_caught(copy):
 def test_a_changed_digest_is_caught(copy):
   meta = _meta(copy)
   key = sorted(meta["sha256"]["policy"])[3]
-  meta["sha256"]["policy"][key] = "0" * 64
+  meta["sha256"]["policy"][key] = "<f4:" + "0" * 64
   (copy / "meta.json").write_text(json.dumps(meta))
   _one_line_error(copy, "1 of .* arrays .first: #3. differ")
 
@@ -165,7 +167,10 @@ def run_dir(exported, tmp_path):
 
 def test_training_checkpoint_restores_verified(run_dir):
   work, mngr, state = run_dir
-  got = checkpoint.restore_state(mngr, 64, state)
+  # As orbax does for a Python-float leaf: restored as the template's dtype.
+  template = {**state, "w": state["w"].astype(np.float64)}
+  got = checkpoint.restore_state(mngr, 64, template)
+  assert got["w"].dtype == np.float64
   for k, v in state.items():
     np.testing.assert_array_equal(got[k], v)
   meta = checkpoint.load_policy(work)[2]
