@@ -61,12 +61,14 @@ def test_numbers_come_from_rollouts(reports):
   # only depends on the seeded start.)
   light = [(r["time_s"], r["energy_j"]) for r in flat]
   loaded = [(r["time_s"], r["energy_j"]) for r in heavy]
+  assert len(light) == len(loaded) == 4
   assert all(a != b for a, b in zip(light, loaded))
   assert len(set(light)) > 1  # seeds differ: start noise reaches physics
   near, _ = reports["near"]
   stairs, _ = reports["stairs"]
   assert np.mean([r["success"] for r in near]) > 0.5
-  assert not any(r["success"] for r in stairs)
+  # (No success on the stairs is asserted: a 7 m goal in a 4 s episode
+  # cannot be reached whatever the physics, so it would test nothing.)
   assert [r["riser_m"] for r in stairs] == [0.12] * 4
   for r in flat + heavy + near + stairs:
     assert r["time_s"] > 0 and math.isfinite(r["seat_pitch_rms_deg"])
