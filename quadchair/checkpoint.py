@@ -1,10 +1,11 @@
 """Orbax checkpoints of a whole training run, and policies for inference.
 
-A checkpoint (workdir/checkpoints/<env_steps>/) holds three items:
+A checkpoint (workdir/checkpoints/<env_steps>/) holds these items:
   state   the TrainState (parameters, optimiser, normaliser, iteration), the
-          environments' State (MJX data, TG phases, curriculum levels...) and
-          the per-device random keys: everything `--resume` needs to continue
-          exactly where the run stopped;
+          per-device random keys and the envs' curriculum states;
+  env     (unless train.checkpoint_env is off) the environments' State
+          (physics data, TG phases...): with it `--resume` continues exactly
+          where the run stopped, without it on fresh envs;
   policy  (normaliser, policy, value) parameters, enough for inference;
   meta    JSON: env steps, observation and action sizes, device count, the
           full config and a SHA-256 of every stored array (`sha256`).
@@ -52,7 +53,7 @@ def manager(directory: pathlib.Path, keep: int = 3) -> ocp.CheckpointManager:
       options=ocp.CheckpointManagerOptions(
           max_to_keep=keep, create=True, enable_async_checkpointing=False
       ),
-      item_names=("state", "policy", "meta"),
+      item_names=("state", "env", "policy", "meta"),
   )
 
 
@@ -147,20 +148,20 @@ def _unflat(flat: dict, template):
   return jax.tree_util.tree_unflatten(treedef, out)
 
 
-def save(mngr: ocp.CheckpointManager, step: int, state, policy, meta: dict):
+def save(mngr: ocp.CheckpointManager, step: int, state, policy, meta: dict,
+         env=None):
   """Writes one checkpoint synchronously (orbax commits it atomically)."""
-  state, policy = _flat(state), _to_numpy(policy)
+  policy = _to_numpy(policy)
+  flat = {"state": _flat(state)}  # stored as flat dicts, keyed by position
+  if env is not None:
+    flat["env"] = _flat(env)
+  sha = {k: _digests(v) for k, v in flat.items()}
   meta = {**meta, "format": FORMAT, "env_steps": int(step),
-          "sha256": {"state": _digests(state), "policy": digests(policy)}}
-  mngr.save(
-      int(step),
-      args=ocp.args.Composite(
-          state=ocp.args.StandardSave(state),
-          policy=ocp.args.StandardSave(policy),
-          meta=ocp.args.JsonSave(meta),
-      ),
-      force=True,
-  )
+          "sha256": {**sha, "policy": digests(policy)}}
+  items = {k: ocp.args.StandardSave(v) for k, v in flat.items()}
+  items["policy"] = ocp.args.StandardSave(policy)
+  items["meta"] = ocp.args.JsonSave(meta)
+  mngr.save(int(step), args=ocp.args.Composite(**items), force=True)
   mngr.wait_until_finished()
 
 
@@ -168,8 +169,10 @@ def latest_step(mngr: ocp.CheckpointManager) -> int | None:
   return mngr.latest_step()
 
 
-def restore_state(mngr: ocp.CheckpointManager, step: int, template):
-  """Restores the `state` item into the structure of `template`."""
+def restore_state(mngr: ocp.CheckpointManager, step: int, template,
+                  item: str = "state"):
+  """Restores the `state` (or `env`) item into the structure of
+  `template`."""
   target = _flat(
       jax.tree_util.tree_map(
           lambda x: np.zeros(np.shape(x), np.asarray(x).dtype), template
@@ -178,9 +181,10 @@ def restore_state(mngr: ocp.CheckpointManager, step: int, template):
   try:
     out = mngr.restore(
         step,
-        args=ocp.args.Composite(state=ocp.args.StandardRestore(target)),
+        args=ocp.args.Composite(**{item: ocp.args.StandardRestore(target)}),
     )
-    missing = set(target) - set(out.state)
+    restored = out[item]
+    missing = set(target) - set(restored)
     if missing:
       raise KeyError(f"{len(missing)} arrays missing")
   except Exception as e:  # orbax raises many types for damaged files
@@ -189,9 +193,9 @@ def restore_state(mngr: ocp.CheckpointManager, step: int, template):
         f" ({type(e).__name__}: {_first_line(e, 200)}); start a new"
         " --workdir or remove that step"
     ) from None
-  expected = read_meta(mngr, step).get("sha256", {}).get("state")
-  _verify(out.state, expected, f"state of {mngr.directory / str(step)}")
-  return _unflat(out.state, template)
+  expected = read_meta(mngr, step).get("sha256", {}).get(item)
+  _verify(restored, expected, f"{item} of {mngr.directory / str(step)}")
+  return _unflat(restored, template)
 
 
 def _first_line(e: Exception, n: int) -> str:
