@@ -10,6 +10,7 @@ import signal
 import subprocess
 import sys
 import time
+import types
 
 import jax
 import numpy as np
@@ -22,6 +23,10 @@ from conftest import train_tiny
 from quadchair import checkpoint
 from quadchair import config as config_lib
 from quadchair import train
+
+
+# A stand-in for a local device where only the count matters.
+CPU = types.SimpleNamespace(platform="cpu", device_kind="cpu")
 
 
 def _policy_leaves(path):
@@ -106,15 +111,6 @@ def _resume_copy(straight, tmp_path, capsys):
 
 
 @pytest.mark.slow
-def test_resume_on_another_device_count_is_refused(straight, tmp_path,
-                                                    capsys, monkeypatch):
-  monkeypatch.setattr(jax, "local_devices", lambda: [object(), object()])
-  code, err = _resume_copy(straight, tmp_path, capsys)
-  assert code == 2 and "\n" not in err, err
-  assert "written on 1 devices, this machine has 2" in err
-
-
-@pytest.mark.slow
 def test_resume_with_another_observation_size_is_refused(straight, tmp_path,
                                                          capsys, monkeypatch):
   # The config is the same but the env's observation layout changed (as a
@@ -186,6 +182,24 @@ def test_two_host_devices(cache_env, tmp_path):
   assert meta["device_count"] == 2 and meta["env_steps"] == PER_ITER
 
 
+@pytest.mark.slow
+def test_resume_on_another_device_count_goes_on_on_fresh_envs(
+    straight, cache_env, tmp_path):
+  """2 devices where the checkpoint had 1: its env state does not split the
+  same way, so the policy, optimiser and iteration go on with fresh envs."""
+  import shutil  # pylint: disable=import-outside-toplevel
+
+  copy = shutil.copytree(straight, tmp_path / "copy")
+  env = {**cache_env,
+         "XLA_FLAGS": "--xla_force_host_platform_device_count=2"}
+  proc = train_tiny(env, copy, "--resume",
+                    f"--config.ppo.num_timesteps={6 * PER_ITER}",
+                    f"--config.train.checkpoint_every_steps={2 * PER_ITER}")
+  assert "resuming the policy on fresh envs" in proc.stdout, proc.stdout
+  _, meta = _policy_leaves(copy)
+  assert meta["device_count"] == 2 and meta["env_steps"] == 6 * PER_ITER
+
+
 # ----------------------------------------------------------------- config --
 
 
@@ -232,7 +246,7 @@ def test_bare_preset_and_dotted_overrides():
     ],
 )
 def test_bad_input_is_one_line(argv, message, capsys, monkeypatch):
-  monkeypatch.setattr(jax, "local_devices", lambda: [object(), object()])
+  monkeypatch.setattr(jax, "local_devices", lambda: [CPU, CPU])
   code = train.run(argv if argv[0].startswith("--config=")
                    else ["--config=smoke", *argv])
   err = capsys.readouterr().err.strip()
