@@ -230,9 +230,12 @@ def export_policy(out_dir: pathlib.Path, policy, meta: dict,
         f"{out_dir} already exists: choose another folder, or replace it"
         " (--force)"
     )
-  out_dir.parent.mkdir(parents=True, exist_ok=True)
-  tmp = pathlib.Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.",
-                                      dir=out_dir.parent))
+  try:
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    tmp = pathlib.Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.",
+                                        dir=out_dir.parent))
+  except OSError as e:
+    raise CheckpointError(f"cannot write {out_dir}: {e.strerror}") from None
   try:
     ckptr = ocp.StandardCheckpointer()
     ckptr.save(tmp / "params", _to_numpy(policy))

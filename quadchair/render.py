@@ -107,6 +107,7 @@ def hold_home_video(model, seconds=2.0, fps=30, width=640, height=480,
 
 def main(argv=None):
   from quadchair import scene  # pylint: disable=import-outside-toplevel
+  from quadchair import stairs  # pylint: disable=import-outside-toplevel
 
   first, rest = __doc__.split("\n", 1)
   p = argparse.ArgumentParser(
@@ -135,7 +136,7 @@ def main(argv=None):
   try:
     model, _ = scene.load(args.scene, args.task)
     check_view(model, args.width, args.height, args.camera)
-  except ValueError as e:
+  except (stairs.StairError, scene.ModelError, RenderError) as e:
     p.exit(2, f"error: {e}\n")
   if args.png:
     data = mujoco.MjData(model)

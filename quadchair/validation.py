@@ -16,13 +16,6 @@ def is_number(value: Any) -> bool:
   return isinstance(value, numbers.Real) and not isinstance(value, bool)
 
 
-def finite(name: str, value: Any) -> float:
-  """`value` as a float; ValueError naming `name` unless finite."""
-  if not is_number(value) or not math.isfinite(value):
-    raise ValueError(f"{name}={value!r}: must be a finite number")
-  return float(value)
-
-
 def check_finite(tree, name: str = "") -> None:
   """Raises ValueError at the first non-finite number in `tree`.
 

@@ -148,6 +148,14 @@ def test_export_never_overwrites_without_force(exported, tmp_path, capsys):
   checkpoint.load_policy(out)
 
 
+def test_export_to_an_unwritable_place_is_one_line(exported, tmp_path,
+                                                   capsys):
+  (tmp_path / "file").write_text("not a folder")
+  assert export.main([str(exported), str(tmp_path / "file" / "out")]) == 2
+  err = capsys.readouterr().err.strip()
+  assert err.startswith("error: cannot write") and "\n" not in err
+
+
 # ------------------------------------------------- training checkpoints --
 
 

@@ -37,8 +37,6 @@ def test_check_finite_takes_a_name_and_ignores_non_numbers():
     validation.check_finite({"k": math.nan}, "env")
 
 
-def test_finite():
-  assert validation.finite("x", 2) == 2.0
-  for bad in (math.nan, math.inf, "1", True, None):
-    with pytest.raises(ValueError, match="must be a finite number"):
-      validation.finite("x", bad)
+def test_is_number():
+  assert validation.is_number(2) and validation.is_number(math.nan)
+  assert not any(validation.is_number(v) for v in ("1", True, None))
