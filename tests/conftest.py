@@ -109,3 +109,14 @@ def strict_json(text):
     raise ValueError(f"{token} is not JSON")
 
   return json.loads(text, parse_constant=refuse)
+
+
+@pytest.fixture(scope="session")
+def zero_policy(tmp_path_factory):
+  """A zero policy of tiny_config(), exported once per session.
+
+  Shared read-only: a test that damages or replaces it works on a copy.
+  (test_trip overrides it with a full-size ascent policy.)
+  """
+  return export_zero_policy(tiny_config(),
+                            tmp_path_factory.mktemp("zero") / "policy")

@@ -11,23 +11,15 @@ import jax
 import numpy as np
 import pytest
 
-from conftest import export_zero_policy
-from conftest import tiny_config
 from quadchair import checkpoint
 from quadchair import export
 from quadchair import train
 
 
-@pytest.fixture(scope="module")
-def exported(tmp_path_factory):
-  return export_zero_policy(tiny_config(),
-                            tmp_path_factory.mktemp("ck") / "policy")
-
-
 @pytest.fixture
-def copy(exported, tmp_path):
+def copy(zero_policy, tmp_path):
   """A private copy of the export, free to damage."""
-  return shutil.copytree(exported, tmp_path / "policy")
+  return shutil.copytree(zero_policy, tmp_path / "policy")
 
 
 def _largest_file(folder):
@@ -54,8 +46,8 @@ def _meta(path):
   return json.loads((path / "meta.json").read_text())
 
 
-def test_export_has_a_digest_per_array_and_loads(exported):
-  _, params, meta = checkpoint.load_policy(exported)
+def test_export_has_a_digest_per_array_and_loads(zero_policy):
+  _, params, meta = checkpoint.load_policy(zero_policy)
   leaves = jax.tree_util.tree_leaves(params)
   digests = meta["sha256"]["policy"]
   assert len(digests) == len(leaves) > 10
@@ -124,34 +116,34 @@ def test_partial_export(copy, tmp_path):
   _one_line_error(other, "params/ but no meta.json: the export is partial")
 
 
-def test_an_export_without_digests_still_loads(exported, copy):
+def test_an_export_without_digests_still_loads(zero_policy, copy):
   meta = _meta(copy)
   del meta["sha256"]
   (copy / "meta.json").write_text(json.dumps(meta))
   _, old, _ = checkpoint.load_policy(copy)
-  _, new, _ = checkpoint.load_policy(exported)
+  _, new, _ = checkpoint.load_policy(zero_policy)
   a, b = jax.tree_util.tree_leaves(old), jax.tree_util.tree_leaves(new)
   assert len(a) == len(b)
   for x, y in zip(a, b):
     np.testing.assert_array_equal(x, y)
 
 
-def test_export_never_overwrites_without_force(exported, tmp_path, capsys):
+def test_export_never_overwrites_without_force(zero_policy, tmp_path, capsys):
   out = tmp_path / "out"
-  assert export.main([str(exported), str(out)]) == 0
+  assert export.main([str(zero_policy), str(out)]) == 0
   before = (out / "meta.json").read_text()
-  assert export.main([str(exported), str(out)]) == 2
+  assert export.main([str(zero_policy), str(out)]) == 2
   assert "already exists" in capsys.readouterr().err
   assert (out / "meta.json").read_text() == before
-  assert export.main([str(exported), str(out), "--force"]) == 0
+  assert export.main([str(zero_policy), str(out), "--force"]) == 0
   assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]  # no temp
   checkpoint.load_policy(out)
 
 
-def test_export_to_an_unwritable_place_is_one_line(exported, tmp_path,
+def test_export_to_an_unwritable_place_is_one_line(zero_policy, tmp_path,
                                                    capsys):
   (tmp_path / "file").write_text("not a folder")
-  assert export.main([str(exported), str(tmp_path / "file" / "out")]) == 2
+  assert export.main([str(zero_policy), str(tmp_path / "file" / "out")]) == 2
   err = capsys.readouterr().err.strip()
   assert err.startswith("error: cannot write") and "\n" not in err
 
@@ -160,9 +152,9 @@ def test_export_to_an_unwritable_place_is_one_line(exported, tmp_path,
 
 
 @pytest.fixture
-def run_dir(exported, tmp_path):
+def run_dir(zero_policy, tmp_path):
   """A workdir with one checkpoint: a small state tree, a real policy."""
-  _, params, meta = checkpoint.load_policy(exported)
+  _, params, meta = checkpoint.load_policy(zero_policy)
   state = {"w": np.random.default_rng(0).normal(size=4000).astype(np.float32),
            "empty": np.zeros((0, 3), np.float32), "it": np.int32(7),
            "flag": np.array([True, False])}

@@ -16,9 +16,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from conftest import export_zero_policy
 from conftest import strict_json
-from conftest import tiny_config
 from quadchair import checkpoint
 from quadchair import constants
 from quadchair import evaluate
@@ -28,12 +26,6 @@ from quadchair import stairs
 from quadchair import train
 
 CLIS = ("train", "evaluate", "export", "render", "stairs", "trip")
-
-
-@pytest.fixture(scope="module")
-def zero_policy(tmp_path_factory):
-  return export_zero_policy(tiny_config(),
-                            tmp_path_factory.mktemp("zero") / "policy")
 
 
 def _read_video(path) -> np.ndarray:

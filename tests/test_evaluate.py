@@ -8,20 +8,12 @@ import jax.numpy as jp
 import numpy as np
 import pytest
 
-from conftest import export_zero_policy
 from conftest import strict_json
 from conftest import tiny_config
 from quadchair import cpu_sim
 from quadchair import curriculum
 from quadchair import env as env_lib
 from quadchair import evaluate
-
-
-@pytest.fixture(scope="module")
-def zero_policy(tmp_path_factory):
-  """An exported policy whose deterministic action is exactly zero."""
-  return export_zero_policy(tiny_config(),
-                            tmp_path_factory.mktemp("zero") / "policy")
 
 
 @pytest.fixture(scope="module")
