@@ -10,6 +10,7 @@ import pytest
 
 from conftest import strict_json
 from conftest import tiny_config
+from quadchair import comfort
 from quadchair import cpu_sim
 from quadchair import curriculum
 from quadchair import env as env_lib
@@ -101,6 +102,27 @@ def test_report_summarizes_its_rows(reports, name):
     assert report[key]["max"] == pytest.approx(np.max(values)), key
   text = evaluate.table(report)
   assert f"success             {report['success_rate']:.3f}  (95% CI" in text
+
+
+def test_report_has_iso_2631_comfort_at_the_seat(reports):
+  rows = [r for name in ("flat", "heavy", "near", "stairs")
+          for r in reports[name][0]]
+  for r in rows:
+    if r["time_s"] >= comfort.MIN_DURATION_S:
+      assert r["seat_comfort_error"] == ""
+      assert r["seat_aw_z"] > 0 and r["seat_vdv_z"] > 0
+      assert r["seat_av"] == pytest.approx(math.sqrt(
+          r["seat_aw_x"]**2 + r["seat_aw_y"]**2 + r["seat_aw_z"]**2))
+      assert r["seat_mtvv_z"] >= r["seat_aw_z"] * 0.99
+      assert r["seat_band"] == comfort.comfort_band(r["seat_av"])
+    else:  # too short to weight: NaN and the reason, never a number
+      assert "at least" in r["seat_comfort_error"]
+      assert math.isnan(r["seat_aw_z"])
+  report = evaluate.summarize(rows, evaluate.Scenario("ascent", riser=0.0),
+                              reports["flat"][1])
+  assert report["seat_band"]["mean"] == comfort.comfort_band(
+      report["seat_av"]["mean"])
+  assert "seat a_w x/y/z" in evaluate.table(report)
 
 
 def test_wilson_interval():
