@@ -6,11 +6,11 @@ of the compile time. The runs are tiny: a few PPO iterations of 4 envs.
 """
 
 import json
-import pathlib
 import signal
 import subprocess
 import sys
 import time
+import types
 
 import jax
 import numpy as np
@@ -25,11 +25,16 @@ from quadchair import config as config_lib
 from quadchair import train
 
 
+# A stand-in for a local device where only the count matters.
+CPU = types.SimpleNamespace(platform="cpu", device_kind="cpu")
+
+
 def _policy_leaves(path):
   _, params, meta = checkpoint.load_policy(path)
   return jax.tree_util.tree_leaves(params), meta
 
 
+@pytest.mark.slow
 def test_tiny_run_trains_checkpoints_and_logs(straight):
   steps = sorted(int(p.name) for p in (straight / "checkpoints").iterdir()
                  if p.name.isdigit())
@@ -45,6 +50,7 @@ def test_tiny_run_trains_checkpoints_and_logs(straight):
   assert summary["env_steps"] == 4 * PER_ITER and not summary["stopped_early"]
 
 
+@pytest.mark.slow
 def test_resume_matches_uninterrupted_run(straight, cache_env, tmp_path):
   train_tiny(cache_env, tmp_path, f"--config.ppo.num_timesteps={2 * PER_ITER}",
          f"--config.train.checkpoint_every_steps={2 * PER_ITER}")
@@ -54,10 +60,12 @@ def test_resume_matches_uninterrupted_run(straight, cache_env, tmp_path):
   resumed, meta_r = _policy_leaves(tmp_path)
   direct, meta_d = _policy_leaves(straight)
   assert meta_r["env_steps"] == meta_d["env_steps"] == 4 * PER_ITER
+  assert len(resumed) == len(direct) > 0
   for a, b in zip(resumed, direct):
     np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
 
 
+@pytest.mark.slow
 def test_checkpoint_loads_for_inference(straight):
   from quadchair import env as env_lib  # pylint: disable=import-outside-toplevel
   from quadchair import ppo  # pylint: disable=import-outside-toplevel
@@ -73,6 +81,7 @@ def test_checkpoint_loads_for_inference(straight):
   assert np.all(np.isfinite(np.asarray(action)))
 
 
+@pytest.mark.slow
 def test_existing_workdir_is_never_overwritten(straight, cache_env):
   before = sorted(p.name for p in (straight / "checkpoints").iterdir())
   proc = train_tiny(cache_env, straight, check=False)
@@ -81,6 +90,7 @@ def test_existing_workdir_is_never_overwritten(straight, cache_env):
   assert sorted(p.name for p in (straight / "checkpoints").iterdir()) == before
 
 
+@pytest.mark.slow
 def test_resume_with_other_config_is_refused(straight, cache_env):
   proc = train_tiny(cache_env, straight, "--resume",
                 "--config.ppo.learning_rate=0.5", check=False)
@@ -90,6 +100,35 @@ def test_resume_with_other_config_is_refused(straight, cache_env):
   )
 
 
+def _resume_copy(straight, tmp_path, capsys):
+  """Resumes a copy of `straight` in-process; returns (code, stderr)."""
+  import shutil  # pylint: disable=import-outside-toplevel
+
+  copy = shutil.copytree(straight, tmp_path / "copy")
+  code = train.run([*TINY, f"--workdir={copy}", "--resume",
+                    f"--config.ppo.num_timesteps={6 * PER_ITER}"])
+  return code, capsys.readouterr().err.strip()
+
+
+@pytest.mark.slow
+def test_resume_with_another_observation_size_is_refused(straight, tmp_path,
+                                                         capsys, monkeypatch):
+  # The config is the same but the env's observation layout changed (as a
+  # code change would): the checkpoint's recorded sizes no longer fit.
+  real = checkpoint.read_meta
+
+  def read_meta(mngr, step):
+    meta = real(mngr, step)
+    return {**meta, "observation_size": {**meta["observation_size"],
+                                         "state": [999]}}
+
+  monkeypatch.setattr(checkpoint, "read_meta", read_meta)
+  code, err = _resume_copy(straight, tmp_path, capsys)
+  assert code == 2 and "\n" not in err, err
+  assert "--resume: checkpoint has observation sizes" in err and "999" in err
+
+
+@pytest.mark.slow
 def test_damaged_checkpoint_gives_a_clear_error(straight, tmp_path):
   import shutil  # pylint: disable=import-outside-toplevel
 
@@ -105,6 +144,7 @@ def test_damaged_checkpoint_gives_a_clear_error(straight, tmp_path):
     checkpoint.load_policy(tmp_path / "nowhere")
 
 
+@pytest.mark.slow
 def test_sigterm_writes_a_loadable_checkpoint(cache_env, tmp_path):
   cmd = [sys.executable, "-m", "quadchair.train", *TINY,
          f"--workdir={tmp_path}", "--config.ppo.num_timesteps=100000000",
@@ -133,12 +173,31 @@ def test_sigterm_writes_a_loadable_checkpoint(cache_env, tmp_path):
   assert leaves
 
 
+@pytest.mark.slow
 def test_two_host_devices(cache_env, tmp_path):
   env = {**cache_env,
          "XLA_FLAGS": "--xla_force_host_platform_device_count=2"}
   train_tiny(env, tmp_path, f"--config.ppo.num_timesteps={PER_ITER}")
   _, meta = _policy_leaves(tmp_path)
   assert meta["device_count"] == 2 and meta["env_steps"] == PER_ITER
+
+
+@pytest.mark.slow
+def test_resume_on_another_device_count_goes_on_on_fresh_envs(
+    straight, cache_env, tmp_path):
+  """2 devices where the checkpoint had 1: its env state does not split the
+  same way, so the policy, optimiser and iteration go on with fresh envs."""
+  import shutil  # pylint: disable=import-outside-toplevel
+
+  copy = shutil.copytree(straight, tmp_path / "copy")
+  env = {**cache_env,
+         "XLA_FLAGS": "--xla_force_host_platform_device_count=2"}
+  proc = train_tiny(env, copy, "--resume",
+                    f"--config.ppo.num_timesteps={6 * PER_ITER}",
+                    f"--config.train.checkpoint_every_steps={2 * PER_ITER}")
+  assert "resuming the policy on fresh envs" in proc.stdout, proc.stdout
+  _, meta = _policy_leaves(copy)
+  assert meta["device_count"] == 2 and meta["env_steps"] == 6 * PER_ITER
 
 
 # ----------------------------------------------------------------- config --
@@ -168,12 +227,28 @@ def test_bare_preset_and_dotted_overrides():
         (["--config.ppo.num_envs=4096", "--config.ppo.batch_size=100",
           "--config.ppo.num_minibatches=3"], "must be a multiple"),
         (["--wokdir=x"], "unknown argument"),
+        (["--work=x"], "unknown argument"),  # no abbreviations
+        (["--config=missing.py"], "config file missing.py not found"),
+        (["--config.env.curriculum.kick_max=nan"],
+         "env.curriculum.kick_max=nan: must be a finite number"),
+        (["--config.env.curriculum.mass_max=inf"],
+         "env.curriculum.mass_max=inf: must be a finite number"),
+        (["--config.env.lidar.layers_deg=(0.0,nan)"], "expected tuple"),
+        (["--config.ppo.learning_rate=-1"],
+         "ppo.learning_rate=-1.0: must be > 0"),
+        (["--config.ppo.discounting=1.5"], "ppo.discounting=1.5: must be in"),
+        (["--config.ppo.gae_lambda=nan"], "ppo.gae_lambda=nan"),
+        (["--config.ppo.entropy_cost=-0.1"], "ppo.entropy_cost=-0.1"),
+        (["--config.ppo.clipping_epsilon=0"], "ppo.clipping_epsilon=0.0"),
+        (["--config.ppo.reward_scaling=0"], "ppo.reward_scaling=0.0"),
+        (["--config.ppo.init_noise_std=-1"], "ppo.init_noise_std=-1.0"),
+        (["--config.ppo.max_grad_norm=0"], "ppo.max_grad_norm=0.0"),
     ],
 )
 def test_bad_input_is_one_line(argv, message, capsys, monkeypatch):
-  monkeypatch.setattr(jax, "local_devices", lambda: [object(), object()])
-  code = train.run(["--config=smoke", *argv] if argv[0] != "--config=acent"
-                   else argv)
+  monkeypatch.setattr(jax, "local_devices", lambda: [CPU, CPU])
+  code = train.run(argv if argv[0].startswith("--config=")
+                   else ["--config=smoke", *argv])
   err = capsys.readouterr().err.strip()
   assert code == 2
   assert message in err and "\n" not in err, err
@@ -193,5 +268,32 @@ def test_cpu_warning_points_to_smoke(capsys):
   del ppo
 
 
-def test_paths_are_inside_the_repo():
-  assert pathlib.Path(config_lib.PRESET_DIR, "ascent.py").is_file()
+def test_presets_and_models_load_from_any_working_directory(tmp_path,
+                                                           monkeypatch):
+  from quadchair import constants  # pylint: disable=import-outside-toplevel
+  from quadchair import scene  # pylint: disable=import-outside-toplevel
+
+  monkeypatch.chdir(tmp_path)
+  root = constants.REPO_ROOT
+  assert (root / "pyproject.toml").is_file()
+  for path in (config_lib.PRESET_DIR, constants.ROBOT_XML):
+    assert path.is_absolute() and path.is_relative_to(root), path
+  assert config_lib.load_preset("smoke").name == "smoke"
+  assert scene.load_model_file(constants.ROBOT_XML).nu == 28
+
+
+def test_print_config_prints_the_resolved_config(capsys):
+  code = train.run(["--config=smoke", "--config.ppo.num_envs=8",
+                    "--print-config"])
+  cfg = json.loads(capsys.readouterr().out)
+  assert code == 0 and cfg["ppo"]["num_envs"] == 8 and cfg["name"] == "smoke"
+
+
+def test_help_lists_every_preset(capsys):
+  with pytest.raises(SystemExit) as e:
+    train.parse_args(["--help"])
+  out = " ".join(capsys.readouterr().out.split())
+  assert e.value.code == 0
+  for name in config_lib.presets():
+    assert name in out, name
+  assert len(config_lib.presets()) >= 5
