@@ -73,11 +73,13 @@ def check_backend(name: str, nthread: int) -> None:
     )
 
 
-def resolve(name: str) -> str:
-  """"auto" -> "mjx" where JAX has an accelerator, else "mujoco"."""
+def resolve(name: str, platform: str | None = None) -> str:
+  """"auto" -> "mjx" on an accelerator platform (default: JAX's), else
+  "mujoco"."""
   if name != "auto":
     return name
-  return "mjx" if jax.default_backend() != "cpu" else "mujoco"
+  platform = platform or jax.default_backend()
+  return "mjx" if platform != "cpu" else "mujoco"
 
 
 def available_cores() -> int:

@@ -138,7 +138,7 @@ def resolve_hardware(cfg, platform: str, explicit: set[str]):
   from quadchair import physics  # pylint: disable=import-outside-toplevel
 
   cfg = config_lib.apply_overrides(cfg, [])  # a copy
-  cfg.env.backend = physics.resolve(cfg.env.backend)
+  cfg.env.backend = physics.resolve(cfg.env.backend, platform)
   changed = []
   if platform == "cpu":
     for key, value in cfg.cpu.items():
@@ -154,7 +154,8 @@ def _banner(cfg, trainer, env, layout_changes):
   where += f" ({devices[0].device_kind})"
   physics = env.physics
   sim = ("MJX" if physics.name == "mjx" else
-         f"C MuJoCo on {physics.nthread} threads")
+         f"C MuJoCo on {physics.nthread} thread"
+         + ("s" if physics.nthread > 1 else ""))
   print(f"quadchair.train: {cfg.name}, {cfg.ppo.num_timesteps:,} env steps,"
         f" {cfg.ppo.num_envs} envs, physics {sim} (env.backend="
         f"{physics.name}), on {where}", flush=True)

@@ -254,18 +254,24 @@ def test_bad_input_is_one_line(argv, message, capsys, monkeypatch):
   assert message in err and "\n" not in err, err
 
 
-def test_cpu_warning_points_to_smoke(capsys):
-  from quadchair import ppo  # pylint: disable=import-outside-toplevel
-
+def test_a_cpu_gets_c_mujoco_and_the_cpu_layout_unless_told_otherwise():
   cfg = config_lib.load_preset("ascent")
-
-  class FakeTrainer:
-    devices = jax.local_devices()
-
-  train._banner(cfg, FakeTrainer(), on_cpu=True)  # pylint: disable=protected-access
-  err = capsys.readouterr().err
-  assert "no GPU found" in err and "--config=smoke" in err and " h " in err
-  del ppo
+  cpu, changed = train.resolve_hardware(cfg, "cpu", set())
+  assert cpu.env.backend == "mujoco"
+  assert cpu.ppo.num_envs == cfg.cpu.num_envs != cfg.ppo.num_envs
+  assert f"ppo.num_envs={cfg.cpu.num_envs}" in changed
+  gpu, changed = train.resolve_hardware(cfg, "gpu", set())
+  assert gpu.env.backend == "mjx" and gpu.ppo.num_envs == cfg.ppo.num_envs
+  assert not changed
+  # A flag on the command line wins over the CPU layout, and a forced
+  # backend stays.
+  told = config_lib.apply_overrides(cfg, [("ppo.num_envs", "512"),
+                                          ("env.backend", "mjx")])
+  mine, _ = train.resolve_hardware(told, "cpu", {"ppo.num_envs",
+                                                 "env.backend"})
+  assert mine.ppo.num_envs == 512 and mine.env.backend == "mjx"
+  assert mine.ppo.num_minibatches == cfg.cpu.num_minibatches != (
+      cfg.ppo.num_minibatches)  # the fields not given still follow the CPU
 
 
 def test_presets_and_models_load_from_any_working_directory(tmp_path,
