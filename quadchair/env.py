@@ -34,6 +34,7 @@ import mujoco
 import numpy as np
 
 from quadchair import chair
+from quadchair import comfort
 from quadchair import constants
 from quadchair import curriculum
 from quadchair import gait
@@ -127,6 +128,12 @@ def check_config(c) -> None:
     raise ValueError("episode_length_s shorter than one control step")
   sensors.check_lidar(c.lidar)
   rewards.check(c.reward)
+  if c.reward.scales.comfort and not streams_wk(c.ctrl_dt):
+    raise ValueError(
+        f"reward.scales.comfort={c.reward.scales.comfort} at ctrl_dt="
+        f"{c.ctrl_dt} s: the comfort term's Wk filter needs ctrl_dt <="
+        f" {1 / comfort.STREAM_MIN_RATE_HZ:g} s; set the scale to 0"
+    )
   curriculum.check(c.curriculum)
   chair.check(c.chair)
   gait.GaitParams.from_config(c.gait)
@@ -155,6 +162,8 @@ class StairEnv:
     self.mj_model, self.built = scene.load(spec, c.task, sensors="mjcf+toe")
     self.mj_model.opt.timestep = c.sim_dt
     self.ids = scene.Ids.resolve(self.mj_model, self.built)
+    self._seat_geom, self._seat_offset, self._seat_up = _seat_in_geom(
+        self.mj_model, self.ids)
     self.geometry = kinematics.LegGeometry.from_model(self.mj_model)
     self.physics = self._make_physics(spec)
 
@@ -346,6 +355,8 @@ class StairEnv:
         "prev_action": action,
         "prev_lin_vel": readings.lin_vel,
         "prev_toe_pos": readings.toe_pos,
+        "seat_hist": jp.stack([out["seat_pos"], info["seat_hist"][0]]),
+        "seat_wk": out["seat_wk"],
         "goal_distance": out["goal_distance"],
         "episode_return": info["episode_return"] + out["reward"],
         "seat_max": jp.maximum(info["seat_max"], seat_abs),
@@ -498,7 +509,8 @@ class StairEnv:
     `fell_during`: a fall seen at an intermediate TG update of this step.
     `finite`: False if the physics diverged (NaN/inf state): the episode
     ends as a fall ("diverged") with the fall penalty, on the readings
-    `_sanitize` made safe.
+    `_sanitize` made safe. `seat_pos` and `seat_wk` are what `finish_step`
+    keeps in info for the next decision's comfort term.
     """
     c = self._config
     xy = readings.pos[:2]
@@ -536,6 +548,13 @@ class StairEnv:
     seat_pitch, seat_roll = sensors.pitch_roll(readings.seat_rot)
     foot_vel = (readings.toe_pos - info["prev_toe_pos"]) / c.ctrl_dt
     stance = ~gait.swing_mask(info["phase"])
+    seat_pos, seat_up = self.seat_site(data)
+    seat_wk, seat_aw = info["seat_wk"], jp.zeros(())
+    if streams_wk(c.ctrl_dt):  # else check_config keeps the scale at 0
+      # Two earlier decisions' positions are held from the third on.
+      acc = rewards.seat_vertical_acc(seat_pos, info["seat_hist"], seat_up,
+                                      c.ctrl_dt, (info["step"] > 2) & finite)
+      seat_wk, seat_aw = comfort.wk_filter_step(seat_wk, acc, c.ctrl_dt)
     shaping = rewards.shaping_terms(
         progress=info["goal_distance"] - goal_distance,
         seat_pitch=seat_pitch - c.chair.recline,  # from the commanded pose
@@ -547,6 +566,7 @@ class StairEnv:
         attitude=rewards.upright(*sensors.pitch_roll(readings.rot),
                                  c.reward.upright_free_pitch),
         touched=touched,
+        seat_aw=seat_aw,
     )
     total, terms = rewards.combine(c.reward, paper, shaping, c.ctrl_dt)
     # A diverged step earns the fall penalty alone, whatever NaN it saw.
@@ -567,7 +587,17 @@ class StairEnv:
         "seat_pitch": seat_pitch,
         "seat_roll": seat_roll,
         "tilt": tilt,
+        "seat_aw": seat_aw,
+        "seat_wk": seat_wk,
+        "seat_pos": seat_pos,
     }
+
+  def seat_site(self, data):
+    """World position (m) and unit z axis of the seat site (where the
+    evaluator's seat_acc accelerometer sits), from its geom's pose."""
+    rot = data.geom_xmat[self._seat_geom]
+    return (data.geom_xpos[self._seat_geom] + rot @ self._seat_offset,
+            rot @ self._seat_up)
 
   def touching(self, riser, geom_xpos, geom_xmat):
     """Trunk/chair/passenger touching stairs, floor or walls; legs walls."""
@@ -667,6 +697,11 @@ class StairEnv:
         "prev_action": jp.zeros(self._action_size),
         "prev_lin_vel": jp.zeros(3),
         "prev_toe_pos": readings.toe_pos,
+        # Seat site positions of the last two decisions (m): Readings carry
+        # none, so the first two decisions fill them (outcome ignores them
+        # until then) and the Wk filter starts at rest.
+        "seat_hist": jp.zeros((2, 3)),
+        "seat_wk": comfort.wk_filter_init(),
         "riser": jp.asarray(riser, jp.float32),
         "goal_index": jp.asarray(goal_index, jp.int32),
         "goal_center": jp.asarray(self._goal_center, jp.float32)[goal_index],
@@ -722,6 +757,29 @@ class StairEnv:
     m["seat/pitch"] = out["seat_pitch"]
     m["seat/roll"] = out["seat_roll"]
     return m
+
+
+def streams_wk(ctrl_dt: float) -> bool:
+  """Whether the streaming Wk filter runs at the decision rate."""
+  return 1.0 / ctrl_dt >= comfort.STREAM_MIN_RATE_HZ * (1 - 1e-9)
+
+
+def _seat_in_geom(model: mujoco.MjModel, ids: scene.Ids):
+  """(geom, offset (3,) m, z axis (3,)): the seat site in the frame of a
+  geom on its body. Every backend's data carry geom poses (CpuSim's view has
+  no body xpos), so the env finds the site from them."""
+  body = ids.seat_body
+  if model.site_bodyid[ids.seat_site] != body:
+    raise ValueError(f"site {constants.SEAT_SITE!r} is not on body"
+                     f" {constants.SEAT_BODY!r}")
+  geom = int(np.flatnonzero(model.geom_bodyid == body)[0])
+  rot_g, rot_s = np.zeros(9), np.zeros(9)
+  mujoco.mju_quat2Mat(rot_g, model.geom_quat[geom])
+  mujoco.mju_quat2Mat(rot_s, model.site_quat[ids.seat_site])
+  rot_g, rot_s = rot_g.reshape(3, 3), rot_s.reshape(3, 3)
+  offset = rot_g.T @ (model.site_pos[ids.seat_site] - model.geom_pos[geom])
+  return (geom, offset.astype(np.float32),
+          (rot_g.T @ rot_s[:, 2]).astype(np.float32))
 
 
 def physics_finite(data, readings: sensors.Readings):

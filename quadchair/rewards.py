@@ -17,7 +17,12 @@ rates they are multiplied by ctrl_dt / 0.1, so an episode's sum means the same
 thing at any rate; goal and fall are one-off.
 
 Shaping terms beyond the paper are named, scaled from config and zero in the
-"paper" preset.
+"paper" preset. `comfort` (issue 18) is the square of the seat's ISO 2631-1
+Wk-weighted vertical acceleration, estimated per decision: a second
+difference of the seat's position (`seat_vertical_acc`) through the
+streaming Wk filter (`comfort.wk_filter_step`); its mean over an episode
+is the square of a seat a_w z, 0.86-0.92 of the one the evaluator measures
+offline on the open-loop gaits (experiments/comfort_reward.md).
 """
 
 import jax.numpy as jp
@@ -25,7 +30,7 @@ import ml_collections
 
 PAPER_TERMS = ("goal", "lin_vel", "ang_vel", "base_motion", "fall")
 SHAPING_TERMS = ("progress", "seat_level", "action_rate", "foot_slip",
-                 "upright", "touch")
+                 "upright", "touch", "comfort")
 PAPER_DECISION_DT = 0.1  # s, the paper's decision period
 
 
@@ -52,6 +57,9 @@ def default_config(preset: str = "paper") -> ml_collections.ConfigDict:
   # per second of a trunk/chair/passenger (or leg-wall) touch; the training
   # presets use it where they let touches go on instead of ending episodes.
   scales.touch = 0.0
+  # per (m/s^2)^2 s of Wk-weighted seat vertical acceleration; zero in both
+  # presets (a training preset sets it, see experiments/comfort_reward.md).
+  scales.comfort = 0.0
   c.scales = scales
   # Trunk pitch (rad) the upright term leaves free: stairs need the trunk to
   # pitch with the flight (22 deg on the paper's stair); roll is never free.
@@ -68,6 +76,11 @@ def check(c) -> None:
     raise ValueError(
         f"reward.scales.touch={c.scales.touch}: a touch is penalised, use a"
         " value <= 0"
+    )
+  if c.scales.comfort > 0:
+    raise ValueError(
+        f"reward.scales.comfort={c.scales.comfort}: seat vibration is"
+        " penalised, use a value <= 0"
     )
   if not 0 <= c.upright_free_pitch < 1.5:
     raise ValueError(
@@ -120,8 +133,28 @@ def upright(pitch, roll, free_pitch):
   return roll**2 + excess**2
 
 
+def seat_vertical_acc(pos, history, up, dt, valid):
+  """Seat acceleration (m/s^2) along the seat's `up` axis, gravity-free.
+
+  The second difference (p_k - 2 p_{k-1} + p_{k-2}) / dt^2 is the seat's
+  own acceleration averaged with a triangular window over the last two
+  decisions (a sinc^2 low-pass: -0.7 dB at 8 Hz at dt = 0.02 s), so impacts
+  between decisions are counted, not aliased as spikes.
+
+  Args:
+    pos: (3,) seat position now, world (m).
+    history: (2, 3) the seat positions one and two decisions ago (m).
+    up: (3,) unit seat z axis, world.
+    dt: decision period (s).
+    valid: bool, False while `history` does not hold two real positions
+      (the first two decisions of an episode): the result is 0 then.
+  """
+  acc = (pos - 2.0 * history[0] + history[1]) / dt**2
+  return jp.where(valid, jp.dot(up, acc), 0.0)
+
+
 def shaping_terms(progress, seat_pitch, seat_roll, action, prev_action,
-                  foot_vel, stance, attitude, touched):
+                  foot_vel, stance, attitude, touched, seat_aw):
   """Shaping terms (unscaled, per second; progress per metre).
 
   Args:
@@ -132,6 +165,7 @@ def shaping_terms(progress, seat_pitch, seat_roll, action, prev_action,
     stance: (4,) bool, feet the TG holds on the ground.
     attitude: rad^2, `upright(...)` of the trunk.
     touched: bool, a trunk/chair/passenger or leg-wall touch this step.
+    seat_aw: m/s^2, Wk-weighted seat vertical acceleration this step.
   """
   slip = jp.sum(jp.sum(foot_vel[:, :2] ** 2, axis=-1) * stance)
   return {
@@ -141,6 +175,7 @@ def shaping_terms(progress, seat_pitch, seat_roll, action, prev_action,
       "foot_slip": slip,
       "upright": attitude,
       "touch": jp.asarray(touched, jp.float32),
+      "comfort": seat_aw**2,
   }
 
 

@@ -117,7 +117,7 @@ def test_paper_reward_terms_by_hand():
   # Dense terms count per 0.1 s decision: at 50 Hz each gets 0.2.
   total, scaled = rewards.combine(c, terms, rewards.shaping_terms(
       0.0, 0.0, 0.0, jp.zeros(2), jp.zeros(2), jp.zeros((4, 3)),
-      jp.zeros(4, bool), 0.0, False), 0.02)
+      jp.zeros(4, bool), 0.0, False, 0.0), 0.02)
   assert float(scaled["lin_vel"]) == pytest.approx(0.2 * float(terms["lin_vel"]))
   assert float(total) == pytest.approx(
       0.2 * sum(float(terms[k]) for k in ("lin_vel", "ang_vel", "base_motion"))
