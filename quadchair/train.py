@@ -39,7 +39,8 @@ from quadchair import stairs  # pylint: disable=wrong-import-position
 
 # Keys that may differ between a checkpoint's config and a resumed run.
 RESUMABLE_CHANGES = ("ppo.num_timesteps", "train.", "env.mujoco_threads",
-                     "ppo.batch_size", "ppo.num_minibatches", "cpu.")
+                     "ppo.batch_size", "ppo.num_minibatches", "cpu.",
+                     "env.reward.scales.")
 # Keys whose change resumes the policy on fresh envs (another backend,
 # another env count: the saved env state does not fit).
 FRESH_ENV_CHANGES = ("env.backend", "ppo.num_envs", "ppo.max_devices")
@@ -293,10 +294,14 @@ def _open_workdir(workdir: pathlib.Path, cfg, resume: bool):
         " ones); start a new --workdir"
     )
   meta = checkpoint.read_meta(mngr, step)
-  changed = [
-      (k, a, b) for k, a, b in _diff(meta["config"], cfg.to_dict())
-      if not k.startswith(RESUMABLE_CHANGES + FRESH_ENV_CHANGES)
-  ]
+  default = config_lib.base_config(cfg.env.task).to_dict()
+  diffs = [(k, a, b) for k, a, b in _diff(meta["config"], cfg.to_dict())
+           if not _added_since(k, a, b, meta["config"], default)]
+  changed = [d for d in diffs
+             if not d[0].startswith(RESUMABLE_CHANGES + FRESH_ENV_CHANGES)]
+  for k, a, b in diffs:
+    if k.startswith("env.reward.scales."):
+      print(f"resume: reward weight {k} {a!r} -> {b!r}", flush=True)
   if changed:
     k, a, b = changed[0]
     raise checkpoint.CheckpointError(
@@ -308,6 +313,20 @@ def _open_workdir(workdir: pathlib.Path, cfg, resume: bool):
 
 
 LAYOUT = "state=curriculum,key,train;env"  # meta["state_layout"] now
+
+def _added_since(key: str, old, new, saved: dict, default: dict) -> bool:
+  """True for a field the checkpoint's config predates, now at its default
+  (new features default to the old behaviour)."""
+  node_saved, node_default = saved, default
+  *parents, leaf = key.split(".")
+  for p in parents:
+    node_saved = node_saved.get(p, {}) if isinstance(node_saved, dict) else {}
+    node_default = (node_default.get(p, {}) if isinstance(node_default, dict)
+                    else {})
+  del old
+  return (leaf not in node_saved and isinstance(node_default, dict)
+          and leaf in node_default and _norm(node_default[leaf]) == _norm(new))
+
 
 def _curriculum_of(env_state):
   from quadchair import curriculum  # pylint: disable=import-outside-toplevel
@@ -355,12 +374,16 @@ def _restore(trainer, mngr, step: int, meta: dict, cfg, n_dev: int):
   })
   train = trainer.replicate(saved["train"])
   if exact:
-    env_state = checkpoint.restore_state(mngr, step, fresh.env, item="env")
-    return ppo.strong(ppo.Run(
-        train=train,
-        env=trainer.shard(list(_split(env_state, n_dev))),
-        key=trainer.shard(list(saved["key"])),
-    ))
+    try:
+      env_state = checkpoint.restore_state(mngr, step, fresh.env, item="env")
+      return ppo.strong(ppo.Run(
+          train=train,
+          env=trainer.shard(list(_split(env_state, n_dev))),
+          key=trainer.shard(list(saved["key"])),
+      ))
+    except checkpoint.CheckpointError as e:  # the env state's layout changed
+      print(f"resume: the saved env state does not fit this env ({e});"
+            " restarting the envs", flush=True)
   levels = saved["curriculum"] if same_envs else None
   restarted = trainer.init(cfg.ppo.seed + int(step), levels=levels)
   print("resuming the policy on fresh envs (the checkpoint holds no env"

@@ -303,3 +303,33 @@ def test_help_lists_every_preset(capsys):
   for name in config_lib.presets():
     assert name in out, name
   assert len(config_lib.presets()) >= 5
+
+
+def test_resume_accepts_new_fields_and_reward_weights(tmp_path, monkeypatch,
+                                                     capsys):
+  """A field the checkpoint's config predates, left at its default, is not
+  a config change; a reward weight may change on resume (and is said);
+  anything else still refuses (unit test of the resume check)."""
+  cfg = config_lib.load_preset("smoke")
+  saved = cfg.to_dict()
+  del saved["env"]["reward"]["scales"]["comfort"]  # an older checkpoint
+  meta = {"config": saved}
+
+  class Mngr:
+    def latest_step(self):
+      return 64
+
+  work = tmp_path / "w"
+  (work / "checkpoints" / "64").mkdir(parents=True)
+  monkeypatch.setattr(checkpoint, "manager", lambda *a, **k: Mngr())
+  monkeypatch.setattr(checkpoint, "read_meta", lambda m, s: meta)
+  open_workdir = train._open_workdir  # pylint: disable=protected-access
+  _, step, got = open_workdir(work, cfg, resume=True)
+  assert step == 64 and got is meta
+  other = config_lib.apply_overrides(cfg, [("ppo.learning_rate", "0.5")])
+  with pytest.raises(checkpoint.CheckpointError, match="learning_rate"):
+    open_workdir(work, other, resume=True)
+  newer = config_lib.apply_overrides(cfg, [("env.reward.scales.progress",
+                                            "7.0")])
+  open_workdir(work, newer, resume=True)
+  assert "reward weight env.reward.scales.progress" in capsys.readouterr().out

@@ -2,8 +2,10 @@
 
 The paper's reward terms plus named shaping (geodesic progress, level seat,
 smooth actions, no foot slip, upright trunk with the stair pitch free, a
-penalty for touches), and the changes that make the task learnable from the
-first exploration, each measured in experiments/learnability.md:
+penalty for touches, and the passenger's comfort: the seat's ISO 2631-1
+Wk-weighted vertical acceleration, scale from experiments/comfort_reward.md),
+and the changes that make the task learnable from the first exploration,
+each measured in experiments/learnability.md:
 
 - curriculum: 4 distance levels (1 -> 7 m, 10 -> 57 kg) then 6 kick levels
   of 2 cm; an env moves up after each success and down after two failures
@@ -40,6 +42,7 @@ def get_config():
   env.reward = rewards.default_config("shaped")
   env.reward.scales.touch = -1000.0  # per second of touching
   env.reward.upright_free_pitch = 0.45  # rad, beyond the flight's 22 deg
+  env.reward.scales.comfort = -0.1  # per (m/s^2)^2 s of weighted seat a_z
   cur = env.curriculum
   cur.distance_levels = 4
   cur.kick_levels = 6

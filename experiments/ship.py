@@ -1,0 +1,185 @@
+"""Ship trained policies: export, evaluate, and write their numbers down.
+
+  python experiments/ship.py --run ascent=runs/cpu_ascent \
+      --run descent=runs/cpu_descent --episodes 200 --cell-episodes 50 \
+      --workers 2 [--mjx-episodes 16] [--machine "2-core CPU, C MuJoCo"]
+
+For each TASK=WORKDIR: exports the workdir's latest checkpoint to
+models/policies/TASK (replacing an older export), evaluates it with
+`quadchair.evaluate` in C MuJoCo at full difficulty (the trained maximum
+riser, the far landing, the heaviest passenger) over `--episodes` seeds,
+then per riser (8, 10, 12, 14, 16 cm) and per passenger (10, 35, 57,
+80 kg) over `--cell-episodes`, and writes the model card
+(models/policies/TASK/README.md) and experiments/results.md from the
+evaluator's reports (also kept as JSON next to them). No number in either
+file is typed by hand: rerun this script to refresh them.
+"""
+
+import argparse
+import dataclasses
+import datetime
+import json
+import pathlib
+import subprocess
+import sys
+
+import numpy as np
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from quadchair import checkpoint  # pylint: disable=wrong-import-position
+from quadchair import compat  # pylint: disable=wrong-import-position
+
+compat.import_mjx_quietly()
+
+from quadchair import evaluate  # pylint: disable=wrong-import-position
+
+RISERS = (0.08, 0.10, 0.12, 0.14, 0.16)  # m
+MASSES = (10.0, 35.0, 57.0, 80.0)  # kg
+
+
+def _commit() -> str:
+  out = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short",
+                        "HEAD"], capture_output=True, text=True, check=False)
+  return out.stdout.strip() or "?"
+
+
+def _wall_s(rows) -> float:
+  """Training wall-clock (s) over every process of a run: time/wall
+  restarts at each resume, so add each stretch's last value."""
+  total, prev = 0.0, 0.0
+  for r in rows:
+    wall = r.get("time/wall", 0.0)
+    if wall < prev:
+      total += prev
+    prev = wall
+  return total + prev
+
+
+def _training(workdir: pathlib.Path) -> dict:
+  """Env steps, wall-clock and the last logged training metrics."""
+  rows = [json.loads(l) for l in
+          (workdir / "metrics.jsonl").read_text().splitlines() if l]
+  last = rows[-1] if rows else {}
+  return {
+      "env_steps": last.get("env_steps"),
+      "wall_s": _wall_s(rows),
+      "training_success": last.get("episode/success"),
+      "curriculum_level": last.get("curriculum/level"),
+      "episode_length_s": last.get("episode/length"),
+  }
+
+
+def _evaluate(policy, task, episodes, workers, **overrides):
+  """(report, rows) of `episodes` seeded episodes (seeds 0..N-1)."""
+  scenario = evaluate.Scenario(task=task, **overrides)
+  rows, meta = evaluate.run_episodes(policy, scenario, episodes, workers,
+                                     seed=0, progress=False)
+  return evaluate.summarize(rows, scenario, meta), rows
+
+
+def _ci(r: dict) -> str:
+  lo, hi = r["success_ci95"]
+  return f"{r['success_rate']:.3f} ({lo:.3f}-{hi:.3f})"
+
+
+def _stat(r: dict, key: str, fmt="{:.2f}") -> str:
+  v = r.get(key)
+  return fmt.format(v["mean"]) if isinstance(v, dict) else "-"
+
+
+def _row(label, r: dict) -> str:
+  return (f"| {label} | {r['episodes']} | {_ci(r)} | {r['falls']} |"
+          f" {r['timeouts']} | {_stat(r, 'time_to_goal_s', '{:.1f}')} |"
+          f" {_stat(r, 'distance_made_good_m')} |"
+          f" {_stat(r, 'seat_pitch_peak_deg', '{:.1f}')} |"
+          f" {_stat(r, 'seat_av')} |")
+
+
+HEADER = ("| scenario | episodes | success (95 % CI) | falls | time-outs |"
+          " time to goal s | distance made good m | seat pitch peak deg |"
+          " seat a_v m/s^2 |\n| --- | --- | --- | --- | --- | --- | --- |"
+          " --- | --- |")
+
+
+def ship(task, workdir, args) -> str:
+  out = ROOT / "models" / "policies" / task
+  _, params, meta = checkpoint.load_policy(workdir)
+  checkpoint.export_policy(out, params, meta, overwrite=True)
+  train = _training(pathlib.Path(workdir))
+  full, rows = _evaluate(out, task, args.episodes, args.workers)
+  risers = [(r, _evaluate(out, task, args.cell_episodes, args.workers,
+                          riser=r)[0]) for r in RISERS]
+  masses = [(m, _evaluate(out, task, args.cell_episodes, args.workers,
+                          mass=m)[0]) for m in MASSES]
+  gap = None
+  if args.mjx_episodes:  # the same seeds' episodes in MJX
+    n = min(args.mjx_episodes, len(rows))
+    mjx = evaluate.mjx_outcomes(out, evaluate.Scenario(task=task),
+                                list(range(n)))
+    cpu = np.array([r["success"] for r in rows[:n]])
+    gap = evaluate.sampling_gap(cpu, mjx)
+  reports = {"full": full, "risers": dict(risers), "masses": dict(masses),
+             "mjx_gap": gap, "training": train}
+  (out / "eval.json").write_text(json.dumps(reports, indent=1,
+                                            default=float))
+  cfg = meta["config"]
+  lines = [
+      f"# {task} policy",
+      "",
+      f"Trained with `python -m quadchair.train --config={cfg['name']}`"
+      f" ({cfg['env']['reward']['preset']} reward preset,"
+      f" env.backend={cfg['env'].get('backend')}, {cfg['ppo']['num_envs']}"
+      f" envs) on {args.machine}: {train['env_steps']:,} env steps in"
+      f" {train['wall_s'] / 3600:.1f} h of training. Exported by"
+      f" experiments/ship.py at {_commit()} on"
+      f" {datetime.date.today().isoformat()}; the full config is in"
+      " meta.json.",
+      "",
+      "Evaluated in C MuJoCo (`quadchair.evaluate`, deterministic actions,"
+      " seeds 0..N-1) at full difficulty and per riser and passenger:",
+      "",
+      HEADER,
+      _row("full difficulty", full),
+      *[_row(f"riser {r * 100:.0f} cm", rep) for r, rep in risers],
+      *[_row(f"passenger {m:.0f} kg", rep) for m, rep in masses],
+      "",
+      f"At the end of training: success {train['training_success']},"
+      f" mean curriculum level {train['curriculum_level']}, mean episode"
+      f" {train['episode_length_s']} s (training semantics: touches"
+      " penalised, levels mixed).",
+  ]
+  if gap:
+    lines += ["", f"MJX vs C MuJoCo, {args.mjx_episodes} episodes each at"
+              f" full difficulty: {json.dumps(gap)}"]
+  card = "\n".join(lines) + "\n"
+  (out / "README.md").write_text(card)
+  return card
+
+
+def main():
+  p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+  p.add_argument("--run", action="append", required=True,
+                 help="TASK=WORKDIR, e.g. ascent=runs/cpu_ascent")
+  p.add_argument("--episodes", type=int, default=200)
+  p.add_argument("--cell-episodes", type=int, default=50)
+  p.add_argument("--workers", type=int, default=2)
+  p.add_argument("--mjx-episodes", type=int, default=0)
+  p.add_argument("--machine", default="a 2-core CPU (C MuJoCo backend)")
+  args = p.parse_args()
+  cards = []
+  for item in args.run:
+    task, workdir = item.split("=", 1)
+    cards.append(ship(task, pathlib.Path(workdir), args))
+  cmd = " ".join(["python experiments/ship.py"] + sys.argv[1:])
+  text = ("# Results\n\nWritten by\n\n    " + cmd + "\n\nfrom the"
+          " evaluator's reports (models/policies/*/eval.json). Each"
+          " section is the shipped policy's model card.\n\n"
+          + "\n".join(c.replace("# ", "## ", 1) for c in cards))
+  (ROOT / "experiments" / "results.md").write_text(text)
+  print(text)
+
+
+if __name__ == "__main__":
+  main()
