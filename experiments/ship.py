@@ -8,7 +8,7 @@ For each TASK=WORKDIR: exports the workdir's latest checkpoint to
 models/policies/TASK (replacing an older export), evaluates it with
 `quadchair.evaluate` in C MuJoCo at full difficulty (the trained maximum
 riser, the far landing, the heaviest passenger) over `--episodes` seeds,
-then per riser (8, 10, 12, 14, 16 cm) and per passenger (10, 35, 57,
+then per riser (flat, 4, 8, 10, 12, 14, 16 cm) and per passenger (10, 35, 57,
 80 kg) over `--cell-episodes`, and writes the model card
 (models/policies/TASK/README.md) and experiments/results.md from the
 evaluator's reports (also kept as JSON next to them). No number in either
@@ -35,7 +35,7 @@ compat.import_mjx_quietly()
 
 from quadchair import evaluate  # pylint: disable=wrong-import-position
 
-RISERS = (0.08, 0.10, 0.12, 0.14, 0.16)  # m
+RISERS = (0.0, 0.04, 0.08, 0.10, 0.12, 0.14, 0.16)  # m
 MASSES = (10.0, 35.0, 57.0, 80.0)  # kg
 
 

@@ -40,7 +40,9 @@ from quadchair import stairs  # pylint: disable=wrong-import-position
 # Keys that may differ between a checkpoint's config and a resumed run.
 RESUMABLE_CHANGES = ("ppo.num_timesteps", "train.", "env.mujoco_threads",
                      "ppo.batch_size", "ppo.num_minibatches", "cpu.",
-                     "env.reward.scales.")
+                     "env.reward.scales.", "ppo.entropy_cost")
+# Of those, the ones that change what is learnt: printed on resume.
+PRINTED_CHANGES = ("env.reward.scales.", "ppo.entropy_cost")
 # Keys whose change resumes the policy on fresh envs (another backend,
 # another env count: the saved env state does not fit).
 FRESH_ENV_CHANGES = ("env.backend", "ppo.num_envs", "ppo.max_devices")
@@ -265,7 +267,7 @@ def main(argv) -> int:
                     env=env_state)
 
   result = _train(trainer, run_state, cfg, workdir, save, t0,
-                  progress=not args.no_progress)
+                  progress=not args.no_progress, steps=resume_step or 0)
   _finish(cfg, workdir, result, t0)
   return 0
 
@@ -300,8 +302,8 @@ def _open_workdir(workdir: pathlib.Path, cfg, resume: bool):
   changed = [d for d in diffs
              if not d[0].startswith(RESUMABLE_CHANGES + FRESH_ENV_CHANGES)]
   for k, a, b in diffs:
-    if k.startswith("env.reward.scales."):
-      print(f"resume: reward weight {k} {a!r} -> {b!r}", flush=True)
+    if k.startswith(PRINTED_CHANGES):
+      print(f"resume: {k} {a!r} -> {b!r}", flush=True)
   if changed:
     k, a, b = changed[0]
     raise checkpoint.CheckpointError(
@@ -348,8 +350,9 @@ def _to_save(run_state) -> dict:
 def _restore(trainer, mngr, step: int, meta: dict, cfg, n_dev: int):
   """The run state saved at `step`: exactly, when the checkpoint holds the
   env state of the same backend, env count and devices; else its policy,
-  optimiser, normaliser and iteration on fresh envs (at the saved
-  curriculum levels when the env count is the same)."""
+  optimiser, normaliser and iteration on fresh envs at the saved
+  curriculum levels (drawn from the saved envs' levels when the env count
+  differs, e.g. a CPU run of 256 envs resumed on a GPU with 1024)."""
   from quadchair import ppo  # pylint: disable=import-outside-toplevel
 
   fresh = trainer.init(cfg.ppo.seed)
@@ -384,21 +387,42 @@ def _restore(trainer, mngr, step: int, meta: dict, cfg, n_dev: int):
     except checkpoint.CheckpointError as e:  # the env state's layout changed
       print(f"resume: the saved env state does not fit this env ({e});"
             " restarting the envs", flush=True)
-  levels = saved["curriculum"] if same_envs else None
+  levels = saved["curriculum"]
+  if not same_envs:
+    levels = resample_levels(levels, n_dev, cfg.ppo.num_envs // n_dev,
+                             seed=cfg.ppo.seed + int(step))
   restarted = trainer.init(cfg.ppo.seed + int(step), levels=levels)
   print("resuming the policy on fresh envs (the checkpoint holds no env"
-        " state for this backend / env count / device count);"
-        + (" curriculum levels kept" if levels is not None else
-           " curriculum levels start afresh"), flush=True)
+        " state that fits this backend / env count / device count / env);"
+        + (" curriculum levels kept" if same_envs else
+           f" curriculum levels drawn from the saved {d_saved * per_dev}"
+           " envs'"), flush=True)
   return ppo.strong(restarted._replace(train=train))
 
 
-def _train(trainer, run_state, cfg, workdir, save, t0, progress: bool):
-  """PPO iterations until num_timesteps or a stop signal; checkpoints."""
+def resample_levels(levels, devices: int, per_device: int, seed: int):
+  """Curriculum states for `devices` x `per_device` envs, each a saved
+  env's level (drawn with replacement) with an empty outcome window, so the
+  new batch keeps the saved distribution over levels."""
+  from quadchair import curriculum  # pylint: disable=import-outside-toplevel
+
+  flat = np.asarray(levels.level).reshape(-1)
+  rng = np.random.default_rng(seed)
+  level = rng.choice(flat, size=(devices, per_device)).astype(flat.dtype)
+  history = np.zeros((devices, per_device)
+                     + np.asarray(levels.history).shape[2:],
+                     np.asarray(levels.history).dtype)
+  count = np.zeros((devices, per_device), np.asarray(levels.count).dtype)
+  return curriculum.State(level, history, count)
+
+
+def _train(trainer, run_state, cfg, workdir, save, t0, progress: bool,
+           steps: int = 0):
+  """PPO iterations from `steps` env steps (a resumed checkpoint's) until
+  num_timesteps or a stop signal; checkpoints."""
   from quadchair import ppo  # pylint: disable=import-outside-toplevel
 
   per_iter = trainer.steps_per_iteration
-  steps = int(np.asarray(run_state.train.iteration)[0]) * per_iter
   total = cfg.ppo.num_timesteps
   logger = Logger(workdir, cfg.train.tensorboard)
   stop = Stop()
@@ -433,11 +457,11 @@ def _train(trainer, run_state, cfg, workdir, save, t0, progress: bool):
           "time/sps": sps,
           "time/wall": time.monotonic() - t0,
           "time/compile": compile_s,
-          "iteration": steps // per_iter,
+          "iteration": int(np.asarray(train.iteration)[0]),
       })
       if math.isfinite(metrics.get("episode/success", math.nan)):
         recent_success = (recent_success + [metrics["episode/success"]])[-10:]
-      if (steps // per_iter) % cfg.train.log_every_iterations == 0:
+      if metrics["iteration"] % cfg.train.log_every_iterations == 0:
         logger.write(steps, metrics)
       bar.update(per_iter)
       bar.set_postfix(

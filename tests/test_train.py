@@ -200,6 +200,38 @@ def test_resume_on_another_device_count_goes_on_on_fresh_envs(
   assert meta["device_count"] == 2 and meta["env_steps"] == 6 * PER_ITER
 
 
+@pytest.mark.slow
+def test_resume_with_more_envs_keeps_levels_and_step_count(
+    straight, cache_env, tmp_path):
+  """A run resumed with twice the envs (a CPU run going on on a GPU) starts
+  its envs at levels drawn from the saved ones and counts env steps on
+  from the checkpoint's."""
+  import shutil  # pylint: disable=import-outside-toplevel
+
+  copy = shutil.copytree(straight, tmp_path / "copy")
+  proc = train_tiny(cache_env, copy, "--resume", "--config.ppo.num_envs=8",
+                    f"--config.ppo.num_timesteps={6 * PER_ITER}",
+                    f"--config.train.checkpoint_every_steps={2 * PER_ITER}")
+  assert "curriculum levels drawn from the saved 4 envs'" in proc.stdout
+  lines = [json.loads(l) for l in open(copy / "metrics.jsonl")]
+  assert [l["env_steps"] for l in lines][-2:] == [5 * PER_ITER, 6 * PER_ITER]
+  _, meta = _policy_leaves(copy)
+  assert meta["env_steps"] == 6 * PER_ITER
+
+
+def test_resampled_levels_come_from_the_saved_envs():
+  from quadchair import curriculum  # pylint: disable=import-outside-toplevel
+
+  saved = curriculum.State(np.array([[2, 5, 5, 7]], np.int32),
+                           np.array([[1, 3, 0, 1]], np.int32),
+                           np.array([[1, 2, 0, 1]], np.int32))
+  got = train.resample_levels(saved, devices=2, per_device=64, seed=3)
+  assert got.level.shape == (2, 64) and got.level.dtype == np.int32
+  assert set(np.unique(got.level)) == {2, 5, 7}
+  assert abs(np.mean(got.level == 5) - 0.5) < 0.15
+  assert not got.history.any() and not got.count.any()
+
+
 # ----------------------------------------------------------------- config --
 
 
@@ -332,4 +364,7 @@ def test_resume_accepts_new_fields_and_reward_weights(tmp_path, monkeypatch,
   newer = config_lib.apply_overrides(cfg, [("env.reward.scales.progress",
                                             "7.0")])
   open_workdir(work, newer, resume=True)
-  assert "reward weight env.reward.scales.progress" in capsys.readouterr().out
+  assert "resume: env.reward.scales.progress 20.0 -> 7.0" in capsys.readouterr().out
+  calmer = config_lib.apply_overrides(cfg, [("ppo.entropy_cost", "0.0042")])
+  open_workdir(work, calmer, resume=True)
+  assert "resume: ppo.entropy_cost" in capsys.readouterr().out
