@@ -8,8 +8,8 @@ For each TASK=WORKDIR: exports the workdir's latest checkpoint to
 models/policies/TASK (replacing an older export), evaluates it with
 `quadchair.evaluate` in C MuJoCo at full difficulty (the trained maximum
 riser, the far landing, the heaviest passenger) over `--episodes` seeds,
-then per riser (flat, 4, 8, 10, 12, 14, 16 cm) and per passenger (10, 35, 57,
-80 kg) over `--cell-episodes`, and writes the model card
+then per riser (flat, 4, 8, 10, 12, 14, 16 cm) and per passenger (10,
+35, 57, 80 kg) over `--cell-episodes`, and writes the model card
 (models/policies/TASK/README.md) and experiments/results.md from the
 evaluator's reports (also kept as JSON next to them). No number in either
 file is typed by hand: rerun this script to refresh them.
@@ -37,6 +37,7 @@ from quadchair import evaluate  # pylint: disable=wrong-import-position
 
 RISERS = (0.0, 0.04, 0.08, 0.10, 0.12, 0.14, 0.16)  # m
 MASSES = (10.0, 35.0, 57.0, 80.0)  # kg
+CI_SEEDS = 3  # episodes tests/test_shipped_policies.py replays in CI
 
 
 def _commit() -> str:
@@ -72,11 +73,22 @@ def _training(workdir: pathlib.Path) -> dict:
 
 
 def _evaluate(policy, task, episodes, workers, **overrides):
-  """(report, rows) of `episodes` seeded episodes (seeds 0..N-1)."""
+  """(report, rows) of `episodes` seeded episodes (seeds 0..N-1); the
+  report also lists each seed's success."""
   scenario = evaluate.Scenario(task=task, **overrides)
   rows, meta = evaluate.run_episodes(policy, scenario, episodes, workers,
                                      seed=0, progress=False)
-  return evaluate.summarize(rows, scenario, meta), rows
+  report = evaluate.summarize(rows, scenario, meta)
+  report["successes"] = [bool(r["success"]) for r in rows]
+  return report, rows
+
+
+def ci_cell(risers) -> dict | None:
+  """The highest riser whose first CI_SEEDS episodes all reached the goal:
+  the scenario CI replays to check the shipped policy still climbs it."""
+  done = [r for r, rep in risers if all(rep["successes"][:CI_SEEDS])]
+  return ({"riser": max(done), "seeds": list(range(CI_SEEDS))} if done
+          else None)
 
 
 def _ci(r: dict) -> str:
@@ -121,7 +133,7 @@ def ship(task, workdir, args) -> str:
     cpu = np.array([r["success"] for r in rows[:n]])
     gap = evaluate.sampling_gap(cpu, mjx)
   reports = {"full": full, "risers": dict(risers), "masses": dict(masses),
-             "mjx_gap": gap, "training": train}
+             "mjx_gap": gap, "training": train, "ci": ci_cell(risers)}
   (out / "eval.json").write_text(json.dumps(reports, indent=1,
                                             default=float))
   cfg = meta["config"]

@@ -364,7 +364,8 @@ def test_resume_accepts_new_fields_and_reward_weights(tmp_path, monkeypatch,
   newer = config_lib.apply_overrides(cfg, [("env.reward.scales.progress",
                                             "7.0")])
   open_workdir(work, newer, resume=True)
-  assert "resume: env.reward.scales.progress 20.0 -> 7.0" in capsys.readouterr().out
+  said = capsys.readouterr().out
+  assert "resume: env.reward.scales.progress 20.0 -> 7.0" in said
   calmer = config_lib.apply_overrides(cfg, [("ppo.entropy_cost", "0.0042")])
   open_workdir(work, calmer, resume=True)
   assert "resume: ppo.entropy_cost" in capsys.readouterr().out

@@ -1,0 +1,116 @@
+"""The whole trip with the shipped policies, over many seeds (issue 15.5).
+
+  python experiments/trips.py --trips 20 --workers 2 [--riser 0.12] \
+      [--task ascent --task descent] [--out runs/trips]
+
+For each task, `quadchair.trip` (drive, detect the stairs, transform, climb,
+transform back, drive on) with models/policies/TASK on the paper's straight
+staircase, seeds 0..N-1; seed 0 also records trip.mp4. Writes each trip's
+report under OUT/TASK/SEED/ and the table (success with its 95 % Wilson
+interval, how the failures ended, per-phase seat comfort) to
+experiments/trips.md. No number in it is typed by hand: rerun this script.
+"""
+
+import argparse
+import collections
+import json
+import multiprocessing
+import pathlib
+import sys
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from quadchair import compat  # pylint: disable=wrong-import-position
+
+compat.import_mjx_quietly()
+
+from quadchair import evaluate  # pylint: disable=wrong-import-position
+from quadchair import trip  # pylint: disable=wrong-import-position
+
+PHASES = ("drive", "to_walk", "climb", "settle", "to_wheel", "drive_goal")
+
+
+def one_trip(job) -> dict:
+  """Runs one trip in a worker process; returns its report."""
+  task, seed, riser, policy_dir, out, fps = job
+  cfg = trip.TripConfig(task=task, spec=trip.trip_spec(riser=riser),
+                        seed=seed, fps=fps)
+  policy, env_cfg = trip.load_policy(policy_dir, task)
+  return trip.run(cfg, policy, env_cfg, out / task / str(seed),
+                  str(policy_dir))
+
+
+def failure_kind(report: dict) -> str:
+  """The phase a failed trip ended in and the first words of why."""
+  reason = report["failure"] or ""
+  phase = report["phases_run"][-1] if report["phases_run"] else "?"
+  return f"{phase}: {' '.join(reason.split()[:6])}"
+
+
+def _seat_a_w(reports, phase: str) -> str:
+  vals = [r["phases"][phase]["seat_aw_z"] for r in reports
+          if "seat_aw_z" in r["phases"].get(phase, {})]
+  return f"{sum(vals) / len(vals):.2f} ({len(vals)})" if vals else "-"
+
+
+def task_table(task: str, reports: list, riser: float) -> str:
+  n = len(reports)
+  wins = sum(r["success"] for r in reports)
+  lo, hi = evaluate.wilson(wins, n)
+  ends = collections.Counter(failure_kind(r) for r in reports
+                             if not r["success"])
+  lines = [
+      f"## {task}, riser {riser * 100:.0f} cm", "",
+      f"Success {wins} of {n}: {wins / n:.2f} (95 % CI {lo:.2f}-{hi:.2f});"
+      " video of seed 0: "
+      f"{reports[0].get('video', 'none')}.", "",
+      "| how failed trips ended | trips |", "| --- | --- |",
+      *([f"| {k} | {v} |" for k, v in ends.most_common()]
+        or ["| (none failed) | 0 |"]), "",
+      "Seat weighted vertical acceleration a_w z (m/s^2, mean over the"
+      " trips that ran the phase, their count in brackets):", "",
+      "| " + " | ".join(PHASES) + " |",
+      "| " + " | ".join("---" for _ in PHASES) + " |",
+      "| " + " | ".join(_seat_a_w(reports, p) for p in PHASES) + " |",
+  ]
+  return "\n".join(lines)
+
+
+def main():
+  p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+  p.add_argument("--task", action="append", choices=("ascent", "descent"))
+  p.add_argument("--trips", type=int, default=20)
+  p.add_argument("--workers", type=int, default=2)
+  p.add_argument("--riser", type=float, default=0.12, help="m")
+  p.add_argument("--policies", type=pathlib.Path,
+                 default=ROOT / "models" / "policies")
+  p.add_argument("--out", type=pathlib.Path, default=ROOT / "runs" / "trips")
+  p.add_argument("--md", type=pathlib.Path,
+                 default=ROOT / "experiments" / "trips.md")
+  args = p.parse_args()
+  tasks = args.task or ["ascent", "descent"]
+  jobs = [(t, s, args.riser, args.policies / t, args.out,
+           10.0 if s == 0 else 0.0)
+          for t in tasks for s in range(args.trips)]
+  ctx = multiprocessing.get_context("spawn")
+  with ctx.Pool(args.workers) as pool:
+    reports = pool.map(one_trip, jobs, chunksize=1)
+  by_task = collections.defaultdict(list)
+  for r in reports:
+    by_task[r["task"]].append(r)
+  cmd = " ".join(["python experiments/trips.py"] + sys.argv[1:])
+  text = ("# Whole trips with the shipped policies\n\nWritten by\n\n    "
+          + cmd + "\n\nfrom `quadchair.trip`'s reports (OUT/TASK/SEED/"
+          "report.json), policies from models/policies/.\n\n"
+          + "\n\n".join(task_table(t, by_task[t], args.riser)
+                        for t in tasks) + "\n")
+  args.md.write_text(text)
+  (args.out / "summary.json").write_text(json.dumps(
+      {t: [{k: r[k] for k in ("seed", "success", "failure", "time_s")}
+           for r in by_task[t]] for t in tasks}, indent=1))
+  print(text)
+
+
+if __name__ == "__main__":
+  main()
