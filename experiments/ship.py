@@ -91,6 +91,32 @@ def ci_cell(risers) -> dict | None:
           else None)
 
 
+def curve(workdir: pathlib.Path, every: int = 1_000_000) -> str:
+  """The training curve from metrics.jsonl, about one row per `every` env
+  steps: curriculum level and riser, training success, falls, touches."""
+  rows = [json.loads(l) for l in
+          (workdir / "metrics.jsonl").read_text().splitlines() if l]
+  picked, next_at = [], 0
+  for r in rows:
+    if r["env_steps"] >= next_at or r is rows[-1]:
+      picked.append(r)
+      next_at = r["env_steps"] + every
+  fmt = lambda r, k, f: f.format(r[k]) if k in r else "-"
+  lines = ["| env steps | mean level | mean riser cm | success | fall |"
+           " touch | policy std |", "| --- | --- | --- | --- | --- | --- |"
+           " --- |"]
+  for r in picked:
+    riser = (f"{100 * r['curriculum/riser']:.1f}" if "curriculum/riser" in r
+             else "-")
+    lines.append(
+        f"| {r['env_steps']:,} | {fmt(r, 'curriculum/level', '{:.2f}')} |"
+        f" {riser} | {fmt(r, 'episode/success', '{:.2f}')} |"
+        f" {fmt(r, 'episode/fall', '{:.2f}')} |"
+        f" {fmt(r, 'episode/touch', '{:.2f}')} |"
+        f" {fmt(r, 'loss/policy_dist_mean_std', '{:.3f}')} |")
+  return "\n".join(lines)
+
+
 def _ci(r: dict) -> str:
   lo, hi = r["success_ci95"]
   return f"{r['success_rate']:.3f} ({lo:.3f}-{hi:.3f})"
@@ -162,6 +188,8 @@ def ship(task, workdir, args) -> str:
       f" {train['episode_length_s']} s (training semantics: touches"
       " penalised, levels mixed).",
   ]
+  lines += ["", f"Training curve ({workdir}/metrics.jsonl; training"
+            " episodes, all levels mixed):", "", curve(workdir)]
   if gap:
     lines += ["", f"MJX vs C MuJoCo, {args.mjx_episodes} episodes each at"
               f" full difficulty: {json.dumps(gap)}"]
