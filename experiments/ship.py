@@ -20,6 +20,7 @@ import dataclasses
 import datetime
 import json
 import pathlib
+import shutil
 import subprocess
 import sys
 
@@ -91,11 +92,13 @@ def ci_cell(risers) -> dict | None:
           else None)
 
 
-def curve(workdir: pathlib.Path, every: int = 1_000_000) -> str:
-  """The training curve from metrics.jsonl, about one row per `every` env
-  steps: curriculum level and riser, training success, falls, touches."""
+def curve(workdir: pathlib.Path, name: str = "metrics.jsonl",
+          every: int = 1_000_000) -> str:
+  """The training curve from a metrics.jsonl, about one row per `every`
+  env steps: curriculum level and riser, training success, falls,
+  touches."""
   rows = [json.loads(l) for l in
-          (workdir / "metrics.jsonl").read_text().splitlines() if l]
+          (workdir / name).read_text().splitlines() if l]
   picked, next_at = [], 0
   for r in rows:
     if r["env_steps"] >= next_at or r is rows[-1]:
@@ -145,6 +148,8 @@ def ship(task, workdir, args) -> str:
   out = ROOT / "models" / "policies" / task
   _, params, meta = checkpoint.load_policy(workdir)
   checkpoint.export_policy(out, params, meta, overwrite=True)
+  shutil.copyfile(pathlib.Path(workdir) / "metrics.jsonl",
+                  out / "metrics.jsonl")
   train = _training(pathlib.Path(workdir))
   full, rows = _evaluate(out, task, args.episodes, args.workers)
   risers = [(r, _evaluate(out, task, args.cell_episodes, args.workers,
@@ -188,8 +193,8 @@ def ship(task, workdir, args) -> str:
       f" {train['episode_length_s']} s (training semantics: touches"
       " penalised, levels mixed).",
   ]
-  lines += ["", f"Training curve ({workdir}/metrics.jsonl; training"
-            " episodes, all levels mixed):", "", curve(workdir)]
+  lines += ["", "Training curve (metrics.jsonl here; training episodes,"
+            " all levels mixed):", "", curve(out)]
   if gap:
     lines += ["", f"MJX vs C MuJoCo, {args.mjx_episodes} episodes each at"
               f" full difficulty: {json.dumps(gap)}"]
@@ -207,6 +212,9 @@ def main():
   p.add_argument("--workers", type=int, default=2)
   p.add_argument("--mjx-episodes", type=int, default=0)
   p.add_argument("--machine", default="a 2-core CPU (C MuJoCo backend)")
+  p.add_argument("--curve", action="append", default=[],
+                 help="LABEL=WORKDIR: another run's training curve for"
+                 " results.md (e.g. an earlier GPU run)")
   args = p.parse_args()
   cards = []
   for item in args.run:
@@ -217,6 +225,14 @@ def main():
           " evaluator's reports (models/policies/*/eval.json). Each"
           " section is the shipped policy's model card.\n\n"
           + "\n".join(c.replace("# ", "## ", 1) for c in cards))
+  for item in args.curve:  # kept as experiments/curves/LABEL.jsonl
+    label, workdir = item.split("=", 1)
+    kept = ROOT / "experiments" / "curves" / f"{label}.jsonl"
+    kept.parent.mkdir(exist_ok=True)
+    shutil.copyfile(pathlib.Path(workdir) / "metrics.jsonl", kept)
+    text += (f"\n## Training curve: {label}\n\n(from"
+             f" {kept.relative_to(ROOT)})\n\n{curve(kept.parent, kept.name)}"
+             "\n")
   (ROOT / "experiments" / "results.md").write_text(text)
   print(text)
 
