@@ -85,9 +85,11 @@ def _evaluate(policy, task, episodes, workers, **overrides):
 
 
 def ci_cell(risers) -> dict | None:
-  """The highest riser whose first CI_SEEDS episodes all reached the goal:
-  the scenario CI replays to check the shipped policy still climbs it."""
-  done = [r for r, rep in risers if all(rep["successes"][:CI_SEEDS])]
+  """The highest riser whose every evaluated episode reached the goal: the
+  scenario CI replays (its first CI_SEEDS seeds) to check the shipped
+  policy still climbs it. A riser it climbs only sometimes is left out: on
+  another CPU the same seed may round differently and end otherwise."""
+  done = [r for r, rep in risers if all(rep["successes"])]
   return ({"riser": max(done), "seeds": list(range(CI_SEEDS))} if done
           else None)
 
