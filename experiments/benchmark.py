@@ -11,8 +11,15 @@ env: StairEnv.step with every sensor on (control steps/s, i.e. policy
 
   python experiments/benchmark.py --only env --backend mjx mujoco \
       --envs 64 256 --threads 1 2 --out cpu.json
-Each number is timed after compilation over `--seconds` of stepping. The
-record names the device; copy it into experiments/benchmarks.md.
+
+`--physics-model full training` times the full model and the training
+variant (env.physics_model, quadchair.variant) of each measurement side by
+side: both are compiled, then stepped in turns of `--turn` seconds until each
+ran `--seconds`, so a change in the machine's load slows both alike.
+Each number is timed after compilation; the compile time is that of the
+first call. Peak memory is the process's peak so far (with two models, the
+larger one's). The record names the device; copy it into
+experiments/benchmarks.md.
 """
 
 import argparse
@@ -29,8 +36,10 @@ import mujoco  # pylint: disable=wrong-import-position
 from mujoco import mjx  # pylint: disable=wrong-import-position
 
 import quadchair  # pylint: disable=wrong-import-position,unused-import
+from quadchair import chair  # pylint: disable=wrong-import-position
 from quadchair import env as env_lib  # pylint: disable=wrong-import-position
 from quadchair import scene  # pylint: disable=wrong-import-position
+from quadchair import variant  # pylint: disable=wrong-import-position
 
 
 def _peak_bytes():
@@ -38,21 +47,53 @@ def _peak_bytes():
   return stats.get("peak_bytes_in_use")
 
 
-def _time(fn, state, seconds):
+def _compile(fn, state):
+  """Runs `fn` once; returns the new state and the seconds it took."""
   t = time.monotonic()
   state = fn(state)
   jax.block_until_ready(state)
-  compile_s = time.monotonic() - t
-  n, t = 0, time.monotonic()
-  while time.monotonic() - t < seconds:
-    state = fn(state)
-    n += 1
-  jax.block_until_ready(state)
-  return n, time.monotonic() - t, compile_s
+  return state, time.monotonic() - t
 
 
-def physics(batch: int, seconds: float, unroll: int = 10):
-  model, _ = scene.load("stairs", "ascent")
+def _race(fns, states, seconds: float, turn: float):
+  """Steps each fn on its state in turns of `turn` s until each ran
+  `seconds`; returns (calls, seconds) per fn."""
+  calls, spent = [0] * len(fns), [0.0] * len(fns)
+  states = list(states)
+  while min(spent) < seconds:
+    for i, fn in enumerate(fns):
+      t = time.monotonic()
+      while time.monotonic() - t < turn:
+        states[i] = fn(states[i])
+        calls[i] += 1
+      jax.block_until_ready(states[i])
+      spent[i] += time.monotonic() - t
+  return list(zip(calls, spent))
+
+
+def _side_by_side(builds, seconds: float, turn: float):
+  """[(fn, state, record, steps per call)] -> the records with steps/s and
+  compile time filled in."""
+  states, fns = [], []
+  for fn, state, rec, _ in builds:
+    state, rec["compile_s"] = _compile(fn, state)
+    states.append(state)
+    fns.append(fn)
+  out = []
+  for (_, _, rec, per_call), (n, dt) in zip(
+      builds, _race(fns, states, seconds, turn)):
+    out.append({**rec, "steps_per_s": n * per_call / dt,
+                "timed_s": dt, "peak_bytes": _peak_bytes()})
+  return out
+
+
+def physics(batch: int, unroll: int = 10, physics_model: str = "full"):
+  """(fn, state, record, steps per call) of vmapped mjx.step."""
+  if physics_model == "full":
+    model, _ = scene.load("stairs", "ascent")
+  else:
+    model, _ = variant.load("stairs", "ascent", chair.default_config(),
+                            sensors="none")
   data = mujoco.MjData(model)
   mujoco.mj_resetDataKeyframe(model, data, 0)
   mujoco.mj_forward(model, data)
@@ -67,19 +108,21 @@ def physics(batch: int, seconds: float, unroll: int = 10):
       return jax.vmap(mjx.step, in_axes=(None, 0))(mx, d), None
     return jax.lax.scan(body, d, None, length=unroll)[0]
 
-  n, dt, compile_s = _time(run, dx, seconds)
-  return {"kind": "physics", "envs": batch,
-          "steps_per_s": n * unroll * batch / dt, "compile_s": compile_s,
-          "peak_bytes": _peak_bytes()}
+  rec = {"kind": "physics", "envs": batch, "physics_model": physics_model,
+         "nv": model.nv, "npair": model.npair}
+  return run, dx, rec, unroll * batch
 
 
-def env_steps(batch: int, seconds: float, lidar: bool, unroll: int = 10,
-              ctrl_dt: float = 0.02, backend: str = "mjx", threads: int = 0):
+def env_steps(batch: int, lidar: bool, unroll: int = 10,
+              ctrl_dt: float = 0.02, backend: str = "mjx", threads: int = 0,
+              physics_model: str = "full"):
+  """(fn, state, record, steps per call) of vmapped StairEnv.step."""
   c = env_lib.default_config("ascent")
   c.lidar.enabled = lidar
   c.ctrl_dt = ctrl_dt
   c.backend = backend
   c.mujoco_threads = threads
+  c.physics_model = physics_model
   e = env_lib.StairEnv(c)
   state = jax.jit(jax.vmap(e.reset))(
       jax.random.split(jax.random.PRNGKey(0), batch)
@@ -92,13 +135,12 @@ def env_steps(batch: int, seconds: float, lidar: bool, unroll: int = 10,
       return jax.vmap(e.step)(s, action), None
     return jax.lax.scan(body, s, None, length=unroll)[0]
 
-  n, dt, compile_s = _time(run, state, seconds)
-  return {"kind": "env", "envs": batch, "lidar": lidar, "backend": backend,
-          "threads": e.physics.nthread if backend == "mujoco" else None,
-          "rays": int(2 * c.lidar.num_azimuth * len(c.lidar.layers_deg))
-          if lidar else 0, "ctrl_dt": ctrl_dt,
-          "steps_per_s": n * unroll * batch / dt, "compile_s": compile_s,
-          "peak_bytes": _peak_bytes()}
+  rec = {"kind": "env", "envs": batch, "lidar": lidar, "backend": backend,
+         "physics_model": physics_model,
+         "threads": e.physics.nthread if backend == "mujoco" else None,
+         "rays": int(2 * c.lidar.num_azimuth * len(c.lidar.layers_deg))
+         if lidar else 0, "ctrl_dt": ctrl_dt}
+  return run, state, rec, unroll * batch
 
 
 def main():
@@ -106,32 +148,39 @@ def main():
   p.add_argument("--out", type=pathlib.Path, required=True)
   p.add_argument("--envs", type=int, nargs="+", default=[1024, 4096, 8192])
   p.add_argument("--seconds", type=float, default=10.0)
+  p.add_argument("--turn", type=float, default=1.0,
+                 help="s per turn when timing several physics models")
   p.add_argument("--only", choices=("physics", "env"), default=None)
   p.add_argument("--backend", nargs="+", default=["mjx"],
                  choices=("mjx", "mujoco"), help="env physics backends")
   p.add_argument("--threads", type=int, nargs="+", default=[0],
                  help="C MuJoCo threads (0 = all cores)")
+  p.add_argument("--physics-model", nargs="+", default=["full"],
+                 choices=variant.MODELS, help="env.physics_model values")
   args = p.parse_args()
   device = jax.local_devices()[0]
   records = []
 
-  def record(r):
-    r["device"] = f"{device.platform}:{device.device_kind}"
-    records.append(r)
-    print(json.dumps(r), flush=True)
+  def record(builds):
+    for r in _side_by_side(builds, args.seconds, args.turn):
+      r["device"] = f"{device.platform}:{device.device_kind}"
+      records.append(r)
+      print(json.dumps(r), flush=True)
     args.out.write_text(json.dumps(records, indent=1))
 
+  models = args.physics_model
   if args.only in (None, "physics"):
     for b in args.envs:
-      record(physics(b, args.seconds))
+      record([physics(b, physics_model=pm) for pm in models])
   if args.only in (None, "env"):
     for backend in args.backend:
       for threads in (args.threads if backend == "mujoco" else [0]):
         for b in args.envs:
-          record(env_steps(b, args.seconds, lidar=True, backend=backend,
-                           threads=threads))
+          record([env_steps(b, lidar=True, backend=backend, threads=threads,
+                            physics_model=pm) for pm in models])
     if "mjx" in args.backend:
-      record(env_steps(max(args.envs), args.seconds, lidar=False))
+      record([env_steps(max(args.envs), lidar=False, physics_model=pm)
+              for pm in models])
 
 
 if __name__ == "__main__":

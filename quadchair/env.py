@@ -46,6 +46,7 @@ from quadchair import scene
 from quadchair import sensors
 from quadchair import stairs
 from quadchair import touch
+from quadchair import variant
 
 TASKS = ("ascent", "descent")
 GRAVITY = 9.81  # m/s^2
@@ -89,6 +90,9 @@ def default_config(task: str = "ascent") -> ml_collections.ConfigDict:
   c.backend = "auto"
   c.impl = "jax"  # MJX implementation: "jax" or "warp" (needs warp-lang)
   c.mujoco_threads = 0  # C MuJoCo threads; 0 = all cores this process has
+  # What the backend simulates: "full" (the MJCF, as evaluation does) or
+  # "training" (quadchair.variant: held joints welded, toe contacts only).
+  c.physics_model = "full"
   c.gait = gait.default_config()
   c.lidar = sensors.lidar_config()
   c.reward = rewards.default_config("paper")
@@ -113,6 +117,7 @@ def check_config(c) -> None:
   if c.impl not in ("jax", "warp"):
     raise ValueError(f"unknown impl {c.impl!r}: use 'jax' or 'warp'")
   physics.check_backend(c.backend, c.mujoco_threads)
+  variant.check(c.physics_model)
   if not 0 < c.sim_dt <= c.tg_dt <= c.ctrl_dt:
     raise ValueError("need 0 < sim_dt <= tg_dt <= ctrl_dt")
   for fine, coarse in (("sim_dt", "tg_dt"), ("tg_dt", "ctrl_dt")):
@@ -589,13 +594,16 @@ class StairEnv:
 
   def _make_physics(self, spec: stairs.StairSpec):
     c = self._config
-    if physics.resolve(c.backend) == "mjx":
-      model, _ = scene.load(spec, c.task, sensors="mjcf")
+    on_mjx = physics.resolve(c.backend) == "mjx"
+    layout = None
+    if c.physics_model == "training":
+      model, layout = variant.load(spec, c.task, c.chair,
+                                   sensors="none" if on_mjx else "toe")
     else:
-      model, _ = scene.load(spec, c.task, sensors="toe")
+      model, _ = scene.load(spec, c.task, sensors="mjcf" if on_mjx else "toe")
     model.opt.timestep = c.sim_dt
     return physics.make(c.backend, model, self.ids, c.lidar, impl=c.impl,
-                        nthread=c.mujoco_threads)
+                        nthread=c.mujoco_threads, layout=layout)
 
   def scene_params(self, rng, cur: curriculum.State):
     """Riser (m), goal index, passenger mass (kg) for a curriculum state."""

@@ -10,6 +10,12 @@ curriculum) and a physics backend with one interface:
 `data` is whatever the backend carries in the env State; the env reads only
 `qpos`, `qvel`, `xpos`, `xmat`, `geom_xpos` and `geom_xmat` from it.
 
+Either backend may simulate the training variant of the scene
+(`quadchair.variant`) given its `Layout`: it maps the env's full-model ctrl
+and qpos to the variant's before a call and the variant's qpos and qvel back
+to full-model vectors after one (welded joints at their held values, at
+rest), so the env's ids and shapes stay the full model's.
+
 `MjxPhysics` is MJX (`mjx.step`): the GPU path, vmapped and jitted with the
 rest of the env.
 
@@ -46,6 +52,7 @@ import numpy as np
 from quadchair import constants
 from quadchair import scene
 from quadchair import sensors
+from quadchair import variant
 
 BACKENDS = ("mjx", "mujoco")
 CHOICES = BACKENDS + ("auto",)  # auto: MJX on an accelerator, else C MuJoCo
@@ -99,12 +106,14 @@ def disable_autoreset(model: mujoco.MjModel) -> None:
 
 
 def make(name: str, model: mujoco.MjModel, ids: scene.Ids, lidar_cfg,
-         impl: str = "jax", nthread: int = 0):
-  """The physics backend `name` (see CHOICES) for a scene model."""
+         impl: str = "jax", nthread: int = 0,
+         layout: variant.Layout | None = None):
+  """The physics backend `name` (see CHOICES) for a scene model; `layout`
+  when `model` is the training variant of the model `ids` resolve on."""
   check_backend(name, nthread)
   if resolve(name) == "mjx":
-    return MjxPhysics(model, ids, lidar_cfg, impl)
-  return MujocoPhysics(model, ids, lidar_cfg, nthread)
+    return MjxPhysics(model, ids, lidar_cfg, impl, layout)
+  return MujocoPhysics(model, ids, lidar_cfg, nthread, layout)
 
 
 # ---------------------------------------------------------------------------
@@ -112,13 +121,38 @@ def make(name: str, model: mujoco.MjModel, ids: scene.Ids, lidar_cfg,
 # ---------------------------------------------------------------------------
 
 
+class Mapped(NamedTuple):
+  """MJX Data of the training variant with full-model qpos and qvel."""
+
+  data: mjx.Data
+  qpos: jax.Array  # (nq,) full model
+  qvel: jax.Array  # (nv,) full model
+
+  @property
+  def xpos(self):
+    return self.data.xpos
+
+  @property
+  def xmat(self):
+    return self.data.xmat
+
+  @property
+  def geom_xpos(self):
+    return self.data.geom_xpos
+
+  @property
+  def geom_xmat(self):
+    return self.data.geom_xmat
+
+
 class MjxPhysics:
-  """MJX: the whole step is JAX, vmapped and jitted with the env."""
+  """MJX: the whole step is JAX, vmapped and jitted with the env; its data is
+  mjx.Data, or `Mapped` for the training variant."""
 
   name = "mjx"
 
   def __init__(self, model: mujoco.MjModel, ids: scene.Ids, lidar_cfg,
-               impl: str = "jax"):
+               impl: str = "jax", layout: variant.Layout | None = None):
     # MJX computes no MuJoCo sensors: readings come from `sensors.from_mjx`.
     m = copy.deepcopy(model)
     m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
@@ -130,6 +164,17 @@ class MjxPhysics:
     self._data0 = mjx.put_data(m, d, impl=impl)
     self._ids = ids
     self._lidar = lidar_cfg
+    self._layout = layout
+
+  def _mapped(self, d: mjx.Data):
+    """`d` as the env reads it: full-model qpos and qvel."""
+    lay = self._layout
+    if lay is None:
+      return d
+    return Mapped(d, lay.to_full_qpos(d.qpos), lay.to_full_qvel(d.qvel))
+
+  def _ctrl(self, ctrl):
+    return ctrl if self._layout is None else self._layout.to_variant_ctrl(ctrl)
 
   def model_for(self, mass):
     """The MJX model with the passenger's mass (kg) and inertia scaled."""
@@ -142,28 +187,33 @@ class MjxPhysics:
 
   def reset(self, qpos, ctrl, mocap_pos, mass, active=None):
     del mass, active  # kinematics depend on neither
+    if self._layout is not None:
+      qpos = self._layout.to_variant_qpos(qpos)
     d0 = self._data0
     data = d0.replace(
         qpos=qpos,
         qvel=jp.zeros_like(d0.qvel),
         qacc_warmstart=jp.zeros_like(d0.qacc_warmstart),
-        ctrl=ctrl,
+        ctrl=self._ctrl(ctrl),
         mocap_pos=mocap_pos,
         time=jp.zeros(()),
     )
-    return mjx.kinematics(self.model, data)
+    return self._mapped(mjx.kinematics(self.model, data))
 
   def step(self, data, ctrl, mass, nstep: int, sense=None):
     del sense  # readings are computed from the final data when asked
     model = self.model_for(mass)
-    data = data.replace(ctrl=ctrl)
+    d = data if self._layout is None else data.data
+    d = d.replace(ctrl=self._ctrl(ctrl))
 
     def substep(d, _):
       return mjx.step(model, d), None
 
-    return jax.lax.scan(substep, data, None, length=nstep)[0]
+    return self._mapped(jax.lax.scan(substep, d, None, length=nstep)[0])
 
   def readings(self, data) -> sensors.Readings:
+    if self._layout is not None:  # from_mjx indexes full-model qpos / qvel
+      data = data.data.replace(qpos=data.qpos, qvel=data.qvel)
     return sensors.from_mjx(self.model, data, self._ids, self._lidar)
 
 
@@ -176,7 +226,7 @@ class CData(NamedTuple):
   """One env's C MuJoCo state as it rides in the JAX env State."""
 
   state: jax.Array  # uint32 (2 * nstate,): float64 bits of STATE_FIELDS
-  qpos: jax.Array  # (nq,) float32, as the JAX code reads them
+  qpos: jax.Array  # (nq,) float32 of the full model, as the JAX code reads
   qvel: jax.Array  # (nv,)
   xpos: jax.Array  # (nbody, 3), one substep behind the state (mj_step)
   xmat: jax.Array  # (nbody, 3, 3)
@@ -197,8 +247,11 @@ class _Host:
   """The numpy side: one `mujoco.batch.Batch` per batch size, serialised."""
 
   def __init__(self, model: mujoco.MjModel, ids: scene.Ids, lidar_cfg,
-               nthread: int):
+               nthread: int, layout: variant.Layout | None):
     self.model = model
+    self.layout = layout
+    self.nq = model.nq if layout is None else layout.full_nq
+    self.nv = model.nv if layout is None else layout.full_nv
     self.ids = ids
     self.lidar_cfg = lidar_cfg
     self.nthread = nthread or available_cores()
@@ -272,6 +325,12 @@ class _Host:
     sel = (lambda a: a) if ids is None else (lambda a: a[ids])
     f32 = lambda a: np.asarray(a, np.float32)
     state = self._read_state(b, ids)
+    q, v = self._offset("qpos"), self._offset("qvel")
+    qpos = f32(state[:, q:q + self.sizes["qpos"]])
+    qvel = f32(state[:, v:v + self.sizes["qvel"]])
+    if self.layout is not None:
+      qpos = self.layout.to_full_qpos(qpos)
+      qvel = self.layout.to_full_qvel(qvel)
     xmat = sel(b.bind("xmat")).reshape(n, -1, 3, 3)
     sd = sel(b.bind("sensordata"))
     toe = np.stack([-sd[:, a:a + 3] for a in self._toe_adr], axis=1)
@@ -283,8 +342,8 @@ class _Host:
       lidar = np.zeros((n, sensors.num_rays(self.lidar_cfg)), np.float32)
     return (
         np.ascontiguousarray(state).view(np.uint32),
-        f32(state[:, self._offset("qpos"):self._offset("qpos") + self.sizes["qpos"]]),
-        f32(state[:, self._offset("qvel"):self._offset("qvel") + self.sizes["qvel"]]),
+        qpos,
+        qvel,
         f32(sel(b.bind("xpos"))),
         f32(xmat),
         f32(sel(b.bind("geom_xpos"))),
@@ -325,6 +384,7 @@ class _Host:
     ids = np.flatnonzero(np.asarray(active)).astype(np.int32)
     if ids.size == 0:
       return out_zero
+    qpos, ctrl = self._sim_qpos(qpos), self._sim_ctrl(ctrl)
     with self._lock:
       b = self._batch(n)
       self._set_masses(b, ids, np.asarray(mass)[ids])
@@ -344,6 +404,7 @@ class _Host:
     n = ctrl.shape[0]
     packed = np.ascontiguousarray(state).view(np.float64)
     sense = bool(np.any(sense))
+    ctrl = self._sim_ctrl(ctrl)
     with self._lock:
       b = self._batch(n)
       self._write_state(b, None, packed)
@@ -352,12 +413,21 @@ class _Host:
       b.step(nstep=nstep)
       return self._outputs(b, None, sense, lidar_in=np.asarray(lidar))
 
+  def _sim_qpos(self, qpos):
+    """Full-model qpos as the simulated model's."""
+    qpos = np.asarray(qpos)
+    return qpos if self.layout is None else self.layout.to_variant_qpos(qpos)
+
+  def _sim_ctrl(self, ctrl):
+    ctrl = np.asarray(ctrl)
+    return ctrl if self.layout is None else self.layout.to_variant_ctrl(ctrl)
+
   def _zeros(self, n: int):
     m = self.model
     return (
         np.zeros((n, 2 * self.nstate), np.uint32),
-        np.zeros((n, m.nq), np.float32),
-        np.zeros((n, m.nv), np.float32),
+        np.zeros((n, self.nq), np.float32),
+        np.zeros((n, self.nv), np.float32),
         np.zeros((n, m.nbody, 3), np.float32),
         np.zeros((n, m.nbody, 3, 3), np.float32),
         np.zeros((n, m.ngeom, 3), np.float32),
@@ -388,16 +458,16 @@ class MujocoPhysics:
   name = "mujoco"
 
   def __init__(self, model: mujoco.MjModel, ids: scene.Ids, lidar_cfg,
-               nthread: int = 0):
+               nthread: int = 0, layout: variant.Layout | None = None):
     self.mj_model = cpu_model(model)
     self._ids = ids
-    self._host = _Host(self.mj_model, ids, lidar_cfg, nthread)
+    self._host = _Host(self.mj_model, ids, lidar_cfg, nthread, layout)
     m = self.mj_model
     f32 = jp.float32
     self._shapes = CData(
         state=jax.ShapeDtypeStruct((2 * self._host.nstate,), jp.uint32),
-        qpos=jax.ShapeDtypeStruct((m.nq,), f32),
-        qvel=jax.ShapeDtypeStruct((m.nv,), f32),
+        qpos=jax.ShapeDtypeStruct((self._host.nq,), f32),
+        qvel=jax.ShapeDtypeStruct((self._host.nv,), f32),
         xpos=jax.ShapeDtypeStruct((m.nbody, 3), f32),
         xmat=jax.ShapeDtypeStruct((m.nbody, 3, 3), f32),
         geom_xpos=jax.ShapeDtypeStruct((m.ngeom, 3), f32),

@@ -121,6 +121,29 @@ def load(
   return model, built
 
 
+def load_spec(
+    stair="stairs",
+    task: stairs.Task = "ascent",
+    robot_xml: pathlib.Path = constants.ROBOT_XML,
+):
+  """Returns (MjSpec, StairScene): the editable scene of `load` with the
+  sensors "mjcf+toe", from which `quadchair.variant` derives its model."""
+  if task not in ("ascent", "descent"):
+    raise ValueError(f"unknown task {task!r}: use 'ascent' or 'descent'")
+  spec = spec_from(stair)
+  built = stairs.build(spec)
+  name = stair if isinstance(stair, str) else spec.kind
+  xml = stairs.to_mjcf(built, name, task, robot_file=robot_xml.name)
+  head, tail = xml.rsplit("</mujoco>", 1)
+  xml = head + toe_contact_sensors() + "</mujoco>" + tail
+  try:
+    return mujoco.MjSpec.from_string(xml, _robot_assets(robot_xml)), built
+  except ValueError as e:
+    reason = str(e).strip().splitlines()[0] if str(e).strip() else "unknown"
+    raise ModelError(
+        f"scene {name!r} does not load in MuJoCo: {reason}") from None
+
+
 @dataclasses.dataclass(frozen=True)
 class Ids:
   """Ids and addresses of the named MJCF elements, resolved once."""
