@@ -1,13 +1,14 @@
 """Train a stair policy: `python -m quadchair.train --config=ascent`.
 
-  --config=NAME|PATH     preset in experiments/configs (ascent, descent,
-                         smoke) or a .py file with get_config()
+  --config=NAME|PATH     preset in experiments/configs (listed under
+                         --config above) or a .py file with get_config()
   --config.KEY=VALUE     override any config field, e.g.
                          --config.ppo.num_timesteps=2e7
                          --config.env.curriculum.enabled=false
   --workdir DIR          checkpoints, metrics.jsonl, TensorBoard (default
                          runs/<preset name>)
   --resume               continue the latest checkpoint in --workdir
+  --print-config         print the resolved config (JSON) and exit
 
 Ctrl-C or SIGTERM finishes the current PPO iteration, writes a checkpoint
 and exits. A workdir that already holds checkpoints is never overwritten:
@@ -38,7 +39,10 @@ from quadchair import stairs  # pylint: disable=wrong-import-position
 
 # Keys that may differ between a checkpoint's config and a resumed run.
 RESUMABLE_CHANGES = ("ppo.num_timesteps", "train.", "env.mujoco_threads",
-                     "ppo.batch_size", "ppo.num_minibatches", "cpu.")
+                     "ppo.batch_size", "ppo.num_minibatches", "cpu.",
+                     "env.reward.scales.", "ppo.entropy_cost")
+# Of those, the ones that change what is learnt: printed on resume.
+PRINTED_CHANGES = ("env.reward.scales.", "ppo.entropy_cost")
 # Keys whose change resumes the policy on fresh envs (another backend,
 # another env count: the saved env state does not fit).
 FRESH_ENV_CHANGES = ("env.backend", "ppo.num_envs", "ppo.max_devices")
@@ -60,16 +64,23 @@ class Stop:
 
 
 def parse_args(argv):
+  first, rest_of_doc = __doc__.split("\n", 1)
   p = argparse.ArgumentParser(
-      prog="python -m quadchair.train", description=__doc__.splitlines()[0],
-      formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__,
+      prog="python -m quadchair.train", description=first,
+      formatter_class=argparse.RawDescriptionHelpFormatter,
+      epilog=rest_of_doc, allow_abbrev=False,
   )
   p.add_argument("--config", default="ascent",
-                 help="preset name or config file (default: ascent)")
-  p.add_argument("--workdir", type=pathlib.Path, default=None)
-  p.add_argument("--resume", action="store_true")
+                 help=f"preset ({', '.join(config_lib.presets())}) or a .py"
+                 " file with get_config() (default: ascent)")
+  p.add_argument("--workdir", type=pathlib.Path, default=None,
+                 help="where checkpoints and logs go (default: runs/NAME)")
+  p.add_argument("--resume", action="store_true",
+                 help="continue the latest checkpoint in --workdir")
   p.add_argument("--no-progress", action="store_true",
                  help="no progress bar (logs still go to metrics.jsonl)")
+  p.add_argument("--print-config", action="store_true",
+                 help="print the resolved config (JSON) and exit")
   args, rest = p.parse_known_args(argv)
   overrides = []
   for a in rest:
@@ -130,7 +141,7 @@ def resolve_hardware(cfg, platform: str, explicit: set[str]):
   from quadchair import physics  # pylint: disable=import-outside-toplevel
 
   cfg = config_lib.apply_overrides(cfg, [])  # a copy
-  cfg.env.backend = physics.resolve(cfg.env.backend)
+  cfg.env.backend = physics.resolve(cfg.env.backend, platform)
   changed = []
   if platform == "cpu":
     for key, value in cfg.cpu.items():
@@ -146,7 +157,8 @@ def _banner(cfg, trainer, env, layout_changes):
   where += f" ({devices[0].device_kind})"
   physics = env.physics
   sim = ("MJX" if physics.name == "mjx" else
-         f"C MuJoCo on {physics.nthread} threads")
+         f"C MuJoCo on {physics.nthread} thread"
+         + ("s" if physics.nthread > 1 else ""))
   print(f"quadchair.train: {cfg.name}, {cfg.ppo.num_timesteps:,} env steps,"
         f" {cfg.ppo.num_envs} envs, physics {sim} (env.backend="
         f"{physics.name}), on {where}", flush=True)
@@ -204,6 +216,9 @@ def main(argv) -> int:
   platform = jax.local_devices()[0].platform
   cfg, layout_changes = resolve_hardware(cfg, platform,
                                          {k for k, _ in overrides})
+  if args.print_config:
+    print(json.dumps(cfg.to_dict(), indent=1))
+    return 0
   workdir = (args.workdir or pathlib.Path("runs") / cfg.name).absolute()
   n_dev = len(jax.local_devices())
   if cfg.ppo.max_devices:
@@ -252,7 +267,7 @@ def main(argv) -> int:
                     env=env_state)
 
   result = _train(trainer, run_state, cfg, workdir, save, t0,
-                  progress=not args.no_progress)
+                  progress=not args.no_progress, steps=resume_step or 0)
   _finish(cfg, workdir, result, t0)
   return 0
 
@@ -281,10 +296,14 @@ def _open_workdir(workdir: pathlib.Path, cfg, resume: bool):
         " ones); start a new --workdir"
     )
   meta = checkpoint.read_meta(mngr, step)
-  changed = [
-      (k, a, b) for k, a, b in _diff(meta["config"], cfg.to_dict())
-      if not k.startswith(RESUMABLE_CHANGES + FRESH_ENV_CHANGES)
-  ]
+  default = config_lib.base_config(cfg.env.task).to_dict()
+  diffs = [(k, a, b) for k, a, b in _diff(meta["config"], cfg.to_dict())
+           if not _added_since(k, a, b, meta["config"], default)]
+  changed = [d for d in diffs
+             if not d[0].startswith(RESUMABLE_CHANGES + FRESH_ENV_CHANGES)]
+  for k, a, b in diffs:
+    if k.startswith(PRINTED_CHANGES):
+      print(f"resume: {k} {a!r} -> {b!r}", flush=True)
   if changed:
     k, a, b = changed[0]
     raise checkpoint.CheckpointError(
@@ -296,6 +315,20 @@ def _open_workdir(workdir: pathlib.Path, cfg, resume: bool):
 
 
 LAYOUT = "state=curriculum,key,train;env"  # meta["state_layout"] now
+
+def _added_since(key: str, old, new, saved: dict, default: dict) -> bool:
+  """True for a field the checkpoint's config predates, now at its default
+  (new features default to the old behaviour)."""
+  node_saved, node_default = saved, default
+  *parents, leaf = key.split(".")
+  for p in parents:
+    node_saved = node_saved.get(p, {}) if isinstance(node_saved, dict) else {}
+    node_default = (node_default.get(p, {}) if isinstance(node_default, dict)
+                    else {})
+  del old
+  return (leaf not in node_saved and isinstance(node_default, dict)
+          and leaf in node_default and _norm(node_default[leaf]) == _norm(new))
+
 
 def _curriculum_of(env_state):
   from quadchair import curriculum  # pylint: disable=import-outside-toplevel
@@ -317,8 +350,9 @@ def _to_save(run_state) -> dict:
 def _restore(trainer, mngr, step: int, meta: dict, cfg, n_dev: int):
   """The run state saved at `step`: exactly, when the checkpoint holds the
   env state of the same backend, env count and devices; else its policy,
-  optimiser, normaliser and iteration on fresh envs (at the saved
-  curriculum levels when the env count is the same)."""
+  optimiser, normaliser and iteration on fresh envs at the saved
+  curriculum levels (drawn from the saved envs' levels when the env count
+  differs, e.g. a CPU run of 256 envs resumed on a GPU with 1024)."""
   from quadchair import ppo  # pylint: disable=import-outside-toplevel
 
   fresh = trainer.init(cfg.ppo.seed)
@@ -343,27 +377,52 @@ def _restore(trainer, mngr, step: int, meta: dict, cfg, n_dev: int):
   })
   train = trainer.replicate(saved["train"])
   if exact:
-    env_state = checkpoint.restore_state(mngr, step, fresh.env, item="env")
-    return ppo.strong(ppo.Run(
-        train=train,
-        env=trainer.shard(list(_split(env_state, n_dev))),
-        key=trainer.shard(list(saved["key"])),
-    ))
-  levels = saved["curriculum"] if same_envs else None
+    try:
+      env_state = checkpoint.restore_state(mngr, step, fresh.env, item="env")
+      return ppo.strong(ppo.Run(
+          train=train,
+          env=trainer.shard(list(_split(env_state, n_dev))),
+          key=trainer.shard(list(saved["key"])),
+      ))
+    except checkpoint.CheckpointError as e:  # the env state's layout changed
+      print(f"resume: the saved env state does not fit this env ({e});"
+            " restarting the envs", flush=True)
+  levels = saved["curriculum"]
+  if not same_envs:
+    levels = resample_levels(levels, n_dev, cfg.ppo.num_envs // n_dev,
+                             seed=cfg.ppo.seed + int(step))
   restarted = trainer.init(cfg.ppo.seed + int(step), levels=levels)
   print("resuming the policy on fresh envs (the checkpoint holds no env"
-        " state for this backend / env count / device count);"
-        + (" curriculum levels kept" if levels is not None else
-           " curriculum levels start afresh"), flush=True)
+        " state that fits this backend / env count / device count / env);"
+        + (" curriculum levels kept" if same_envs else
+           f" curriculum levels drawn from the saved {d_saved * per_dev}"
+           " envs'"), flush=True)
   return ppo.strong(restarted._replace(train=train))
 
 
-def _train(trainer, run_state, cfg, workdir, save, t0, progress: bool):
-  """PPO iterations until num_timesteps or a stop signal; checkpoints."""
+def resample_levels(levels, devices: int, per_device: int, seed: int):
+  """Curriculum states for `devices` x `per_device` envs, each a saved
+  env's level (drawn with replacement) with an empty outcome window, so the
+  new batch keeps the saved distribution over levels."""
+  from quadchair import curriculum  # pylint: disable=import-outside-toplevel
+
+  flat = np.asarray(levels.level).reshape(-1)
+  rng = np.random.default_rng(seed)
+  level = rng.choice(flat, size=(devices, per_device)).astype(flat.dtype)
+  history = np.zeros((devices, per_device)
+                     + np.asarray(levels.history).shape[2:],
+                     np.asarray(levels.history).dtype)
+  count = np.zeros((devices, per_device), np.asarray(levels.count).dtype)
+  return curriculum.State(level, history, count)
+
+
+def _train(trainer, run_state, cfg, workdir, save, t0, progress: bool,
+           steps: int = 0):
+  """PPO iterations from `steps` env steps (a resumed checkpoint's) until
+  num_timesteps or a stop signal; checkpoints."""
   from quadchair import ppo  # pylint: disable=import-outside-toplevel
 
   per_iter = trainer.steps_per_iteration
-  steps = int(np.asarray(run_state.train.iteration)[0]) * per_iter
   total = cfg.ppo.num_timesteps
   logger = Logger(workdir, cfg.train.tensorboard)
   stop = Stop()
@@ -398,11 +457,11 @@ def _train(trainer, run_state, cfg, workdir, save, t0, progress: bool):
           "time/sps": sps,
           "time/wall": time.monotonic() - t0,
           "time/compile": compile_s,
-          "iteration": steps // per_iter,
+          "iteration": int(np.asarray(train.iteration)[0]),
       })
       if math.isfinite(metrics.get("episode/success", math.nan)):
         recent_success = (recent_success + [metrics["episode/success"]])[-10:]
-      if (steps // per_iter) % cfg.train.log_every_iterations == 0:
+      if metrics["iteration"] % cfg.train.log_every_iterations == 0:
         logger.write(steps, metrics)
       bar.update(per_iter)
       bar.set_postfix(

@@ -1,5 +1,6 @@
 """Test-wide settings and the tiny training run several test files share."""
 
+import json
 import os
 import subprocess
 import sys
@@ -59,6 +60,19 @@ def straight(cache_env, tmp_path_factory):
   return work
 
 
+def tiny_config():
+  """The smoke preset with 2 LiDAR azimuths, 4 s episodes, tiny networks."""
+  from quadchair import config as config_lib  # pylint: disable=import-outside-toplevel
+
+  cfg = config_lib.load_preset("smoke")
+  cfg.env.lidar.num_azimuth = 2
+  cfg.env.episode_length_s = 4.0
+  cfg.env.curriculum.distance_max = 1.0
+  cfg.ppo.policy_hidden_layer_sizes = (16,)
+  cfg.ppo.value_hidden_layer_sizes = (16,)
+  return cfg
+
+
 def export_zero_policy(cfg, out):
   """Exports a policy for `cfg` whose deterministic action is exactly 0.
 
@@ -87,3 +101,22 @@ def export_zero_policy(cfg, out):
           "action_size": env.action_size, "device_count": 1, "env_steps": 0}
   checkpoint.export_policy(out, params, meta)
   return out
+
+
+def strict_json(text):
+  """json.loads that refuses the NaN and Infinity tokens (not JSON)."""
+  def refuse(token):
+    raise ValueError(f"{token} is not JSON")
+
+  return json.loads(text, parse_constant=refuse)
+
+
+@pytest.fixture(scope="session")
+def zero_policy(tmp_path_factory):
+  """A zero policy of tiny_config(), exported once per session.
+
+  Shared read-only: a test that damages or replaces it works on a copy.
+  (test_trip overrides it with a full-size ascent policy.)
+  """
+  return export_zero_policy(tiny_config(),
+                            tmp_path_factory.mktemp("zero") / "policy")

@@ -55,6 +55,7 @@ def flat_run():
   return _phases("ascent", 0.0)
 
 
+@pytest.mark.slow
 def test_lidar_finds_the_stairs(stairs_run):
   t, ev, _ = stairs_run
   assert ev["stop_source"] == "lidar"
@@ -69,12 +70,14 @@ def test_lidar_finds_the_stairs(stairs_run):
   assert -LIDAR_TOL <= last <= 0.005
 
 
+@pytest.mark.slow
 def test_drive_stops_where_the_policy_starts(stairs_run):
   _, ev, _ = stairs_run
   assert abs(ev["stop_x"] - ev["stop_target_x"]) <= STOP_TOL
   assert abs(ev["walk_start_x"] - ev["walk_start_target_x"]) <= WALK_START_TOL
 
 
+@pytest.mark.slow
 def test_transitions_keep_the_bounds(stairs_run):
   _, _, report = stairs_run
   for name in ("to_walk", "to_wheel"):
@@ -87,12 +90,14 @@ def test_transitions_keep_the_bounds(stairs_run):
         wheeled.TRANSITION_MAX_SEAT_PITCH)
 
 
+@pytest.mark.slow
 def test_drive_to_goal_stops_in_the_goal(stairs_run):
   t, _, report = stairs_run
   assert np.all(t.goal_offset() <= GOAL_TOL)
   assert report["success"], report["failure"]
 
 
+@pytest.mark.slow
 def test_report_has_energy_and_comfort_per_phase(stairs_run):
   _, _, report = stairs_run
   for name in ("drive", "to_walk", "to_wheel", "drive_goal"):
@@ -107,6 +112,7 @@ def test_report_has_energy_and_comfort_per_phase(stairs_run):
   assert wheels["passenger_acc_z_rms"] < 0.2
 
 
+@pytest.mark.slow
 def test_report_has_iso_2631_comfort_per_phase_and_mode(stairs_run):
   _, _, report = stairs_run
   phases, modes = report["phases"], report["modes"]
@@ -124,6 +130,7 @@ def test_report_has_iso_2631_comfort_per_phase_and_mode(stairs_run):
   assert modes["wheels"]["seat_aw_z"] < 0.1
 
 
+@pytest.mark.slow
 def test_a_recording_too_short_to_weight_says_so():
   t = trip.Trip(trip.TripConfig(fps=0))
   t.reset()
@@ -141,6 +148,7 @@ def test_a_recording_too_short_to_weight_says_so():
   assert math.isfinite(report["long"]["seat_aw_z"])
 
 
+@pytest.mark.slow
 def test_riser_zero_stops_by_the_map(flat_run):
   t, ev, report = flat_run
   assert ev["stop_source"] == "map"
@@ -204,6 +212,7 @@ def cli_trip(zero_policy, tmp_path_factory):
   return code, out, json.loads((out / "report.json").read_text())
 
 
+@pytest.mark.slow
 def test_cli_runs_every_phase_and_writes_report_and_video(cli_trip):
   code, out, report = cli_trip
   assert report["success"], report["failure"]
@@ -226,6 +235,7 @@ def test_cli_runs_every_phase_and_writes_report_and_video(cli_trip):
   assert report["transitions"]["to_wheel"]["within_bounds"]
 
 
+@pytest.mark.slow
 def test_cli_rejects_a_missing_policy_or_the_wrong_task(zero_policy,
                                                          tmp_path, capsys):
   with pytest.raises(SystemExit) as e:
@@ -238,3 +248,67 @@ def test_cli_rejects_a_missing_policy_or_the_wrong_task(zero_policy,
                "--out", str(tmp_path)])
   assert e.value.code == 2
   assert "trained for 'ascent'" in capsys.readouterr().err
+
+
+@pytest.fixture(scope="module")
+def cli_descent(tmp_path_factory):
+  """The descent trip through the CLI: a zero descent policy, riser 0."""
+  cfg = config_lib.base_config("descent")
+  cfg.ppo.policy_hidden_layer_sizes = (8,)
+  cfg.ppo.value_hidden_layer_sizes = (8,)
+  policy = export_zero_policy(cfg, tmp_path_factory.mktemp("zero_descent")
+                              / "policy")
+  out = tmp_path_factory.mktemp("trip_descent")
+  code = trip.main(["--task", "descent", "--policy", str(policy),
+                    "--out", str(out), "--riser", "0",
+                    "--climb-goal-index", "1", "--no-video"])
+  return code, out, json.loads((out / "report.json").read_text())
+
+
+@pytest.mark.slow
+def test_cli_descent_runs_every_phase_backwards(cli_descent):
+  code, out, report = cli_descent
+  assert report["success"], report["failure"]
+  assert code == 0 and report["task"] == "descent"
+  assert report["phases_run"] == list(trip.PHASES)
+  assert sorted(p.name for p in out.iterdir()) == ["report.json"]  # no video
+  # Descent ends on the floor, behind (-x of) where the climb began.
+  assert report["goal_xy"][0] < report["events"]["walk_start_x"]
+  assert report["final_xy"][0] == pytest.approx(report["goal_xy"][0],
+                                                abs=GOAL_TOL)
+  assert report["phases"]["climb"]["duration_s"] > 0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--mass", "-5"], "mass=-5.0 kg: give a passenger mass in (0, 200]"),
+        (["--mass", "nan"], "mass=nan kg"),
+        (["--mass", "inf"], "mass=inf kg"),
+        (["--riser", "nan"], "riser=nan: must be a finite number"),
+        (["--fps", "-1"], "fps=-1.0"),
+        (["--climb-goal-index", "-1"], "climb_goal_index=-1"),
+        (["--climb-goal-index", "99"], "climb_goal_index must lie in"),
+    ],
+)
+def test_cli_bad_numbers_are_one_line(zero_policy, tmp_path, capsys, argv,
+                                      message):
+  with pytest.raises(SystemExit) as e:
+    trip.main(["--task", "ascent", "--policy", str(zero_policy),
+               "--out", str(tmp_path / "out"), *argv])
+  err = capsys.readouterr().err.strip()
+  assert e.value.code == 2 and message in err and "\n" not in err, err
+  assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.slow
+def test_cli_does_not_call_its_own_errors_bad_input(zero_policy, tmp_path,
+                                                     monkeypatch):
+  def broken(*args, **kw):
+    raise ValueError("an internal error")
+
+  monkeypatch.setattr(trip, "run", broken)
+  with pytest.raises(ValueError, match="an internal error"):
+    trip.main(["--task", "ascent", "--policy", str(zero_policy),
+               "--out", str(tmp_path), "--no-video"])
