@@ -6,6 +6,9 @@ physics: mjx.step of the PD-held robot (home posture, 57 kg passenger) on the
   default stair scene, vmapped; physics steps/s.
 env: StairEnv.step with every sensor on (control steps/s, i.e. policy
   decisions), with and without LiDAR; plus the peak device memory.
+train: one PPO training iteration (`ppo.Trainer.iteration`: unrolls, GAE,
+  SGD) of the ascent preset on MJX with `--envs` envs (batch = envs, 4
+  minibatches); env steps/s and the compile time of the training step.
   `--backend mjx mujoco` times both physics backends side by side (the C
   MuJoCo one at each of `--threads`), e.g. on a CPU:
 
@@ -37,7 +40,9 @@ from mujoco import mjx  # pylint: disable=wrong-import-position
 
 import quadchair  # pylint: disable=wrong-import-position,unused-import
 from quadchair import chair  # pylint: disable=wrong-import-position
+from quadchair import config  # pylint: disable=wrong-import-position
 from quadchair import env as env_lib  # pylint: disable=wrong-import-position
+from quadchair import ppo  # pylint: disable=wrong-import-position
 from quadchair import scene  # pylint: disable=wrong-import-position
 from quadchair import variant  # pylint: disable=wrong-import-position
 
@@ -143,6 +148,27 @@ def env_steps(batch: int, lidar: bool, unroll: int = 10,
   return run, state, rec, unroll * batch
 
 
+def train_steps(batch: int, physics_model: str = "full",
+                preset: str = "ascent"):
+  """(fn, run, record, env steps per call) of one PPO iteration on MJX."""
+  c = config.load_preset(preset)
+  c.env.backend = "mjx"
+  c.env.physics_model = physics_model
+  c.ppo.num_envs = c.ppo.batch_size = batch
+  c.ppo.num_minibatches = 4
+  trainer = ppo.Trainer(env_lib.StairEnv(c.env), c.ppo,
+                        devices=jax.local_devices()[:1])
+
+  def run(r: ppo.Run):
+    train, env_state, key, _ = trainer.iteration(r.train, r.env, r.key)
+    return ppo.Run(train, env_state, key)
+
+  rec = {"kind": "train", "envs": batch, "physics_model": physics_model,
+         "preset": preset, "unroll_length": c.ppo.unroll_length,
+         "hidden": list(c.ppo.policy_hidden_layer_sizes)}
+  return run, trainer.init(0), rec, trainer.steps_per_iteration
+
+
 def main():
   p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
   p.add_argument("--out", type=pathlib.Path, required=True)
@@ -150,7 +176,8 @@ def main():
   p.add_argument("--seconds", type=float, default=10.0)
   p.add_argument("--turn", type=float, default=1.0,
                  help="s per turn when timing several physics models")
-  p.add_argument("--only", choices=("physics", "env"), default=None)
+  p.add_argument("--only", nargs="+", choices=("physics", "env", "train"),
+                 default=["physics", "env"])
   p.add_argument("--backend", nargs="+", default=["mjx"],
                  choices=("mjx", "mujoco"), help="env physics backends")
   p.add_argument("--threads", type=int, nargs="+", default=[0],
@@ -169,10 +196,10 @@ def main():
     args.out.write_text(json.dumps(records, indent=1))
 
   models = args.physics_model
-  if args.only in (None, "physics"):
+  if "physics" in args.only:
     for b in args.envs:
       record([physics(b, physics_model=pm) for pm in models])
-  if args.only in (None, "env"):
+  if "env" in args.only:
     for backend in args.backend:
       for threads in (args.threads if backend == "mujoco" else [0]):
         for b in args.envs:
@@ -181,6 +208,9 @@ def main():
     if "mjx" in args.backend:
       record([env_steps(max(args.envs), lidar=False, physics_model=pm)
               for pm in models])
+  if "train" in args.only:
+    for b in args.envs:
+      record([train_steps(b, physics_model=pm) for pm in models])
 
 
 if __name__ == "__main__":

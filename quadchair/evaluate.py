@@ -86,6 +86,8 @@ def env_config(meta: dict, sc: Scenario):
   # passenger touch (and a leg on a wall) ends the episode as a failure.
   env.termination.touch = True
   env.backend = "mujoco"  # CpuSim steps its own MjData; this is the cheap one
+  # Judged on the full model, whatever training simulated (issue 17).
+  env.physics_model = "full"
   cur = env.curriculum
   cur.enabled = False
   cur.top_riser_jitter = 0.0
@@ -536,8 +538,10 @@ def render_video(path, scenario: Scenario, seed: int, out: pathlib.Path,
 # --------------------------------------------------------------------------
 
 
-def mjx_outcomes(path, scenario: Scenario, seeds) -> np.ndarray:
-  """Success (bool per seed) of the same episodes in MJX (the training sim).
+def mjx_outcomes(path, scenario: Scenario, seeds,
+                 physics_model: str = "full") -> np.ndarray:
+  """Success (bool per seed) of the same episodes in MJX (the training sim)
+  on `physics_model`: "full", or "training" for the training variant.
 
   Episode i starts exactly as CpuSim.reset(PRNGKey(seeds[i])) does; each
   env's first episode end is recorded.
@@ -554,6 +558,7 @@ def mjx_outcomes(path, scenario: Scenario, seeds) -> np.ndarray:
   networks, params, meta = checkpoint.load_policy(path)
   cfg = env_config(meta, scenario)
   cfg.backend = "mjx"
+  cfg.physics_model = physics_model
   env = env_lib.StairEnv(cfg)
   policy = ppo.make_inference_fn(networks)(params, deterministic=True)
   keys = jax.vmap(jax.random.PRNGKey)(jp.asarray(seeds))
@@ -587,6 +592,21 @@ def mjx_outcomes(path, scenario: Scenario, seeds) -> np.ndarray:
     if bool(jp.all(carry[1])):
       break
   return np.asarray(carry[2])
+
+
+# env.physics_model -> (report key, what the printed line calls it)
+MJX_GAPS = {"full": ("mjx_vs_cpu", "MJX"),
+            "training": ("variant_vs_cpu", "MJX training variant")}
+
+
+def mjx_gaps(path, scenario: Scenario, rows) -> dict:
+  """{report key: gap} of MJX on the full model and on the training variant
+  against C MuJoCo's successes in `rows`, episode for episode."""
+  seeds = [r["seed"] for r in rows]
+  cpu = np.array([r["success"] for r in rows])
+  return {key: {"episodes": len(rows), **sampling_gap(
+      cpu, mjx_outcomes(path, scenario, seeds, physics_model))}
+          for physics_model, (key, _) in MJX_GAPS.items()}
 
 
 def sampling_gap(cpu: np.ndarray, mjx: np.ndarray, z: float = 1.96) -> dict:
@@ -813,9 +833,10 @@ def _parser() -> argparse.ArgumentParser:
                  help="where the grid's cells and table go (default: the"
                  " grid file's path without .json)")
   p.add_argument("--mjx-episodes", type=int, default=0,
-                 help="also run the first N episodes in MJX and report"
-                 " whether the MJX and CPU success rates differ beyond the"
-                 " sampling error")
+                 help="also run the first N episodes in MJX, on the full"
+                 " model and on the training variant, and report whether"
+                 " each one's success rate and CPU MuJoCo's differ beyond"
+                 " the sampling error")
   p.add_argument("--no-progress", action="store_true",
                  help="no progress bar")
   p.add_argument("--print-config", action="store_true",
@@ -874,16 +895,16 @@ def main(argv=None) -> int:
                             args.seed, progress=not args.no_progress)
   report = summarize(rows, scenario, meta)
   if args.mjx_episodes:
-    n = min(args.mjx_episodes, len(rows))
-    mjx = mjx_outcomes(path, scenario, [r["seed"] for r in rows[:n]])
-    cpu = np.array([r["success"] for r in rows[:n]])
-    report["mjx_vs_cpu"] = {"episodes": n, **sampling_gap(cpu, mjx)}
+    report.update(mjx_gaps(path, scenario, rows[:args.mjx_episodes]))
   print(table(report))
-  if "mjx_vs_cpu" in report:
-    g = report["mjx_vs_cpu"]
-    flag = "BEYOND sampling error" if g["significant"] else "within sampling error"
-    print(f"MJX vs CPU success ({g['episodes']} episodes): {g['mjx_success']:.3f}"
-          f" vs {g['cpu_success']:.3f}, gap {g['gap']:+.3f} ({flag})")
+  for key, what in MJX_GAPS.values():
+    if key in report:
+      g = report[key]
+      flag = ("BEYOND sampling error" if g["significant"]
+              else "within sampling error")
+      print(f"{what} vs CPU success ({g['episodes']} episodes):"
+            f" {g['mjx_success']:.3f} vs {g['cpu_success']:.3f},"
+            f" gap {g['gap']:+.3f} ({flag})")
   if args.out:
     _write_atomic(args.out, to_json(report))
     print(f"wrote {args.out}")

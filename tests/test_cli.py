@@ -133,10 +133,12 @@ def test_evaluate_end_to_end(zero_policy, tmp_path, capsys):
   timeouts = sum(l.split(",")[lines[0].split(",").index("timeout")] == "True"
                  for l in lines[1:])
   assert timeouts == report["timeouts"]
-  gap = report["mjx_vs_cpu"]
-  assert gap["episodes"] == 2 and 0 <= gap["mjx_success"] <= 1
-  assert gap["cpu_success"] == report["success_rate"]
+  for key in ("mjx_vs_cpu", "variant_vs_cpu"):  # full model, variant
+    gap = report[key]
+    assert gap["episodes"] == 2 and 0 <= gap["mjx_success"] <= 1
+    assert gap["cpu_success"] == report["success_rate"]
   assert "MJX vs CPU success (2 episodes)" in text
+  assert "MJX training variant vs CPU success (2 episodes)" in text
   frames = _read_video(video)
   # 0.5 s at 50 Hz decisions, one frame every second decision.
   assert frames.shape == (12, 480, 640, 3)
