@@ -182,6 +182,9 @@ def main():
                  choices=("mjx", "mujoco"), help="env physics backends")
   p.add_argument("--threads", type=int, nargs="+", default=[0],
                  help="C MuJoCo threads (0 = all cores)")
+  p.add_argument("--lidar-off", action=argparse.BooleanOptionalAction,
+                 default=True,
+                 help="also time the MJX env step without LiDAR (max envs)")
   p.add_argument("--physics-model", nargs="+", default=["full"],
                  choices=variant.MODELS, help="env.physics_model values")
   args = p.parse_args()
@@ -205,7 +208,7 @@ def main():
         for b in args.envs:
           record([env_steps(b, lidar=True, backend=backend, threads=threads,
                             physics_model=pm) for pm in models])
-    if "mjx" in args.backend:
+    if "mjx" in args.backend and args.lidar_off:
       record([env_steps(max(args.envs), lidar=False, physics_model=pm)
               for pm in models])
   if "train" in args.only:

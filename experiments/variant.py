@@ -45,6 +45,7 @@ from quadchair import constants
 from quadchair import cpu_sim
 from quadchair import curriculum
 from quadchair import env as env_lib
+from quadchair import evaluate
 from quadchair import scene
 from quadchair import sensors
 from quadchair import variant
@@ -279,6 +280,14 @@ def toe_summary(toe, length):
   return np.array(mean_fz), np.array(peak), np.array(duty)
 
 
+def success_gap(r, ref, sel) -> str:
+  """Success gap to the reference and the evaluator's 95 % sampling
+  threshold for it (quadchair.evaluate.sampling_gap), e.g. "+0.06 (0.09)"."""
+  g = evaluate.sampling_gap(ref["outcome"][sel] == "success",
+                            r["outcome"][sel] == "success")
+  return f"{g['gap']:+.2f} ({g['threshold']:.2f})"
+
+
 def compare(paths, dt: float, sim_dt: float):
   """Markdown tables: every file against the first, per level."""
   recs = [dict(np.load(p)) for p in paths]
@@ -286,7 +295,8 @@ def compare(paths, dt: float, sim_dt: float):
   ref = recs[0]
   levels = ref["level"]
   lines = []
-  header = ("| level | sim | success | same outcome | length (s) |"
+  header = ("| level | sim | success | gap (95 % threshold) |"
+            " same outcome | length (s) |"
             + "".join(f" path @{h:g} s (mm) |" for h in HORIZONS)
             + " path, whole (mm) | toe Fz mean (N) | toe peak (N) |"
             " toe duty |")
@@ -305,16 +315,16 @@ def compare(paths, dt: float, sim_dt: float):
       med = lambda x: np.nanmedian(x) if np.isfinite(x).any() else np.nan
       lines.append(
           f"| L{lv} | {name} | {np.mean(r['outcome'][sel] == 'success'):.2f}"
-          f" | {same:.2f} | {np.median(r['length'][sel]) * dt:.2f} |"
+          f" | {success_gap(r, ref, sel)} | {same:.2f} | {np.median(r['length'][sel]) * dt:.2f} |"
           + "".join(f" {1000 * med(e):.1f} |" for e in errs)
           + f" {1000 * med(whole):.0f} | {med(fz):.0f} | {med(peak):.0f} |"
           f" {med(duty):.2f} |")
   lines.append("")
-  lines.append("| sim | episodes | success | same outcome as "
-               f"{names[0]} |"
+  lines.append("| sim | episodes | success | gap (95 % threshold) |"
+               f" falls | same outcome as {names[0]} |"
                + "".join(f" path @{h:g} s (mm) |" for h in HORIZONS)
                + " mean toe Fz (N) | peak toe (N) |")
-  lines.append("|" + " --- |" * (6 + len(HORIZONS)))
+  lines.append("|" + " --- |" * (8 + len(HORIZONS)))
   for name, r in zip(names, recs):
     fz, peak, _ = toe_summary(r["toe"], r["length"])
     errs = [path_error(r["pos"], ref["pos"], r["length"], ref["length"],
@@ -322,6 +332,8 @@ def compare(paths, dt: float, sim_dt: float):
     lines.append(
         f"| {name} | {len(r['length'])} |"
         f" {np.mean(r['outcome'] == 'success'):.3f} |"
+        f" {success_gap(r, ref, slice(None))} |"
+        f" {np.mean(r['outcome'] == 'fall'):.3f} |"
         f" {np.mean(r['outcome'] == ref['outcome']):.3f} |"
         + "".join(f" {1000 * np.nanmedian(e):.1f} |" for e in errs)
         + f" {np.nanmedian(fz):.0f} | {np.nanmedian(peak):.0f} |")

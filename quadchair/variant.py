@@ -5,9 +5,10 @@ every physics step, so the physics backends may simulate a variant of the
 scene (`env.physics_model = "training"`, issue 17), derived here at load
 time from the same MJCF with `mujoco.MjSpec` (never a hand-kept copy):
 
-- Welded joints: the joints walking holds still (wheel spin, thigh yaw, the
-  chair joints that start an episode where the chair rule holds them and
-  that it never moves) are deleted. Their bodies stay, fixed to their
+- Welded joints: the joints walking holds still (the seat's back,
+  footrest, armrests and, unless it reclines, tilt: chair joints that start
+  an episode where the chair rule holds them and that it never moves) are
+  deleted. Their bodies stay, fixed to their
   parents at that pose, so every body and geom keeps its id and body- and
   geom-indexed arrays keep their layout.
 - Explicit contacts: every geom's contype and conaffinity are 0 and each
@@ -16,8 +17,10 @@ time from the same MJCF with `mujoco.MjSpec` (never a hand-kept copy):
   scene geoms the full model lets it touch. Trunk, chair and passenger
   touches are geometric (`touch.py`) and unchanged.
 - Fewer MJX contact slots (MAX_CONTACTS). The solver stays the full
-  model's: fewer Newton iterations change single steps' toe forces by
-  hundreds of N, and a looser tolerance saves no time (experiments/
+  model's (Newton, 4 iterations, 8 line-search iterations, joint limits
+  on): it matches a converged solve, while 2 iterations change single
+  steps' toe forces by 460 N at the 99th percentile and turning the limits
+  off by 30 N; a looser tolerance changes no step (experiments/
   variant.md).
 
 The full model stays what evaluation, the trip and rendering simulate.
@@ -35,13 +38,16 @@ from quadchair import constants
 from quadchair import scene
 
 MODELS = ("full", "training")
-# Joints walking holds at 0: `StairEnv.control` sends the thigh-yaw
-# (steering) joints target 0 and the wheels speed 0, from the home's 0.
-STILL_AT_ZERO = constants.STEER_JOINTS + constants.WHEEL_JOINTS
+# Not welded although walking sends them constant targets: the thigh-yaw
+# (steering) joints flex under stance loads and the wheels roll on step
+# edges; welding them too moved the trunk 20 mm in ascent's first 0.5 s and
+# raised descent's mean toe force by 12 % (experiments/variant.md).
 # Joints always simulated: the chair rule moves the arm (and, in descent,
-# the slider), and the slider's compliance carries the passenger's fore-aft
-# load (experiments/variant.md).
-KEEP = ("chair_arm", "chair_slider")
+# the slider), the slider rests on its joint limit, whose compliance
+# carries the passenger's fore-aft load, and the seat's yaw servo yields to
+# the trunk's yaw: welding it moved ascent's trunk 11 mm in the first 0.5 s,
+# against 0.1 mm with it simulated (experiments/variant.md).
+KEEP = ("chair_arm", "chair_slider", "chair_yaw")
 # rad or m: a chair joint starting this close to its held target is held
 # (the home keyframe is written with 6 significant digits).
 START_TOLERANCE = 1e-5
@@ -75,7 +81,7 @@ def held_joints(chair_cfg, descent: bool,
   low = np.asarray(chair.targets(chair_cfg, 0.0, descent), float)
   high = np.asarray(chair.targets(chair_cfg, chair_cfg.arm_max, descent),
                     float)
-  held = {name: 0.0 for name in STILL_AT_ZERO if name not in KEEP}
+  held = {}
   for name, a, b in zip(constants.CHAIR_JOINTS, low, high):
     if (name not in KEEP and a == b
         and abs(start[name] - a) <= START_TOLERANCE):

@@ -42,19 +42,19 @@ def models(task="ascent", robot_xml=constants.ROBOT_XML):
   return full, model, layout, held
 
 
-def test_held_joints_follow_the_task_the_chair_rule_and_the_start():
+def test_held_joints_follow_the_chair_rule_and_the_start():
   cc = chair.default_config()
   full, _ = scene.load("stairs", "descent", sensors="toe")
   start = variant.start_pose(full)
   held = variant.held_joints(cc, True, start)
-  assert held["chair_yaw"] == pytest.approx(np.pi)  # seat turned to travel
-  assert set(held) == set(variant.STILL_AT_ZERO) | {
-      "chair_yaw", "chair_seat_tilt", "chair_back", "chair_footrest",
-      "chair_armrest_left", "chair_armrest_right"}
+  assert set(held) == {"chair_seat_tilt", "chair_back", "chair_footrest",
+                       "chair_armrest_left", "chair_armrest_right"}
   ascent, _ = scene.load("stairs", "ascent", sensors="toe")
   start_up = variant.start_pose(ascent)
-  assert variant.held_joints(cc, False, start_up)["chair_yaw"] == 0.0
-  assert "chair_yaw" not in variant.held_joints(cc, False, start)  # turns
+  assert variant.held_joints(cc, False, start_up) == held
+  start["chair_back"] = 0.1  # a joint starting off its target: simulated
+  assert "chair_back" not in variant.held_joints(cc, True, start)
+  start["chair_back"] = 0.0
   cc.recline = 0.2  # reclined while walking, from a level start: simulated
   assert "chair_seat_tilt" not in variant.held_joints(cc, True, start)
   reclined = {**start, "chair_seat_tilt": -0.2}
@@ -170,7 +170,7 @@ def test_one_env_step_keeps_the_full_model_shapes(backend):
   assert d.geom_xmat.shape == (full.ngeom, 3, 3)
   for leaf in jax.tree_util.tree_leaves(out.obs) + [d.qpos, d.qvel]:
     assert np.all(np.isfinite(np.asarray(leaf)))
-  for name in ("chair_yaw", "FL_upper2", "RR_wheel"):  # welded at 0
+  for name in ("chair_back", "chair_footrest"):  # welded at 0
     joint = full.joint(name)
     assert float(d.qpos[joint.qposadr[0]]) == 0.0
     assert float(d.qvel[joint.dofadr[0]]) == 0.0

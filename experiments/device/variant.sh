@@ -19,7 +19,7 @@ nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader \
   > "$out/gpu.txt" 2>&1
 case $part in
   bench)
-    python3 experiments/benchmark.py --only physics env train \
+    python3 experiments/benchmark.py --only physics env train --no-lidar-off \
       --physics-model full training --envs 4096 --seconds 5 \
       --out "$out/bench_gpu.json" 2>&1 | grep -v -i warp ;;
   rollouts)
