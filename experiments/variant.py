@@ -315,7 +315,8 @@ def compare(paths, dt: float, sim_dt: float):
       med = lambda x: np.nanmedian(x) if np.isfinite(x).any() else np.nan
       lines.append(
           f"| L{lv} | {name} | {np.mean(r['outcome'][sel] == 'success'):.2f}"
-          f" | {success_gap(r, ref, sel)} | {same:.2f} | {np.median(r['length'][sel]) * dt:.2f} |"
+          f" | {success_gap(r, ref, sel)} | {same:.2f} |"
+          f" {np.median(r['length'][sel]) * dt:.2f} |"
           + "".join(f" {1000 * med(e):.1f} |" for e in errs)
           + f" {1000 * med(whole):.0f} | {med(fz):.0f} | {med(peak):.0f} |"
           f" {med(duty):.2f} |")

@@ -19,8 +19,8 @@ time from the same MJCF with `mujoco.MjSpec` (never a hand-kept copy):
 - Fewer MJX contact slots (MAX_CONTACTS). The solver stays the full
   model's (Newton, 4 iterations, 8 line-search iterations, joint limits
   on): it matches a converged solve, while 2 iterations change single
-  steps' toe forces by 460 N at the 99th percentile and turning the limits
-  off by 30 N; a looser tolerance changes no step (experiments/
+  steps' toe forces by 560 N at the 99th percentile and turning the limits
+  off by 20 N; a looser tolerance changes no step (experiments/
   variant.md).
 
 The full model stays what evaluation, the trip and rendering simulate.
@@ -40,8 +40,9 @@ from quadchair import scene
 MODELS = ("full", "training")
 # Not welded although walking sends them constant targets: the thigh-yaw
 # (steering) joints flex under stance loads and the wheels roll on step
-# edges; welding them too moved the trunk 20 mm in ascent's first 0.5 s and
-# raised descent's mean toe force by 12 % (experiments/variant.md).
+# edges; welding them and the seat's yaw moved the trunk 20 mm in ascent's
+# first 0.5 s and raised descent's mean toe force by 12 %
+# (experiments/variant.md).
 # Joints always simulated: the chair rule moves the arm (and, in descent,
 # the slider), the slider rests on its joint limit, whose compliance
 # carries the passenger's fore-aft load, and the seat's yaw servo yields to
