@@ -8,8 +8,8 @@ For each TASK=WORKDIR: exports the workdir's latest checkpoint to
 models/policies/TASK (replacing an older export), evaluates it with
 `quadchair.evaluate` in C MuJoCo at full difficulty (the trained maximum
 riser, the far landing, the heaviest passenger) over `--episodes` seeds,
-then per riser (flat, 4, 8, 10, 12, 14, 16 cm) and per passenger (10, 35, 57,
-80 kg) over `--cell-episodes`, and writes the model card
+then per riser (flat, 4, 8, 10, 12, 14, 16 cm) and per passenger (10,
+35, 57, 80 kg) over `--cell-episodes`, and writes the model card
 (models/policies/TASK/README.md) and experiments/results.md from the
 evaluator's reports (also kept as JSON next to them). No number in either
 file is typed by hand: rerun this script to refresh them.
@@ -20,6 +20,7 @@ import dataclasses
 import datetime
 import json
 import pathlib
+import shutil
 import subprocess
 import sys
 
@@ -37,6 +38,7 @@ from quadchair import evaluate  # pylint: disable=wrong-import-position
 
 RISERS = (0.0, 0.04, 0.08, 0.10, 0.12, 0.14, 0.16)  # m
 MASSES = (10.0, 35.0, 57.0, 80.0)  # kg
+CI_SEEDS = 3  # episodes tests/test_shipped_policies.py replays in CI
 
 
 def _commit() -> str:
@@ -72,11 +74,50 @@ def _training(workdir: pathlib.Path) -> dict:
 
 
 def _evaluate(policy, task, episodes, workers, **overrides):
-  """(report, rows) of `episodes` seeded episodes (seeds 0..N-1)."""
+  """(report, rows) of `episodes` seeded episodes (seeds 0..N-1); the
+  report also lists each seed's success."""
   scenario = evaluate.Scenario(task=task, **overrides)
   rows, meta = evaluate.run_episodes(policy, scenario, episodes, workers,
                                      seed=0, progress=False)
-  return evaluate.summarize(rows, scenario, meta), rows
+  report = evaluate.summarize(rows, scenario, meta)
+  report["successes"] = [bool(r["success"]) for r in rows]
+  return report, rows
+
+
+def ci_cell(risers) -> dict | None:
+  """The highest riser whose first CI_SEEDS episodes all reached the goal:
+  the scenario CI replays to check the shipped policy still climbs it."""
+  done = [r for r, rep in risers if all(rep["successes"][:CI_SEEDS])]
+  return ({"riser": max(done), "seeds": list(range(CI_SEEDS))} if done
+          else None)
+
+
+def curve(workdir: pathlib.Path, name: str = "metrics.jsonl",
+          every: int = 1_000_000) -> str:
+  """The training curve from a metrics.jsonl, about one row per `every`
+  env steps: curriculum level and riser, training success, falls,
+  touches."""
+  rows = [json.loads(l) for l in
+          (workdir / name).read_text().splitlines() if l]
+  picked, next_at = [], 0
+  for r in rows:
+    if r["env_steps"] >= next_at or r is rows[-1]:
+      picked.append(r)
+      next_at = r["env_steps"] + every
+  fmt = lambda r, k, f: f.format(r[k]) if k in r else "-"
+  lines = ["| env steps | mean level | mean riser cm | success | fall |"
+           " touch | policy std |", "| --- | --- | --- | --- | --- | --- |"
+           " --- |"]
+  for r in picked:
+    riser = (f"{100 * r['curriculum/riser']:.1f}" if "curriculum/riser" in r
+             else "-")
+    lines.append(
+        f"| {r['env_steps']:,} | {fmt(r, 'curriculum/level', '{:.2f}')} |"
+        f" {riser} | {fmt(r, 'episode/success', '{:.2f}')} |"
+        f" {fmt(r, 'episode/fall', '{:.2f}')} |"
+        f" {fmt(r, 'episode/touch', '{:.2f}')} |"
+        f" {fmt(r, 'loss/policy_dist_mean_std', '{:.3f}')} |")
+  return "\n".join(lines)
 
 
 def _ci(r: dict) -> str:
@@ -107,6 +148,8 @@ def ship(task, workdir, args) -> str:
   out = ROOT / "models" / "policies" / task
   _, params, meta = checkpoint.load_policy(workdir)
   checkpoint.export_policy(out, params, meta, overwrite=True)
+  shutil.copyfile(pathlib.Path(workdir) / "metrics.jsonl",
+                  out / "metrics.jsonl")
   train = _training(pathlib.Path(workdir))
   full, rows = _evaluate(out, task, args.episodes, args.workers)
   risers = [(r, _evaluate(out, task, args.cell_episodes, args.workers,
@@ -121,7 +164,7 @@ def ship(task, workdir, args) -> str:
     cpu = np.array([r["success"] for r in rows[:n]])
     gap = evaluate.sampling_gap(cpu, mjx)
   reports = {"full": full, "risers": dict(risers), "masses": dict(masses),
-             "mjx_gap": gap, "training": train}
+             "mjx_gap": gap, "training": train, "ci": ci_cell(risers)}
   (out / "eval.json").write_text(json.dumps(reports, indent=1,
                                             default=float))
   cfg = meta["config"]
@@ -150,6 +193,8 @@ def ship(task, workdir, args) -> str:
       f" {train['episode_length_s']} s (training semantics: touches"
       " penalised, levels mixed).",
   ]
+  lines += ["", "Training curve (metrics.jsonl here; training episodes,"
+            " all levels mixed):", "", curve(out)]
   if gap:
     lines += ["", f"MJX vs C MuJoCo, {args.mjx_episodes} episodes each at"
               f" full difficulty: {json.dumps(gap)}"]
@@ -167,6 +212,9 @@ def main():
   p.add_argument("--workers", type=int, default=2)
   p.add_argument("--mjx-episodes", type=int, default=0)
   p.add_argument("--machine", default="a 2-core CPU (C MuJoCo backend)")
+  p.add_argument("--curve", action="append", default=[],
+                 help="LABEL=WORKDIR: another run's training curve for"
+                 " results.md (e.g. an earlier GPU run)")
   args = p.parse_args()
   cards = []
   for item in args.run:
@@ -177,6 +225,14 @@ def main():
           " evaluator's reports (models/policies/*/eval.json). Each"
           " section is the shipped policy's model card.\n\n"
           + "\n".join(c.replace("# ", "## ", 1) for c in cards))
+  for item in args.curve:  # kept as experiments/curves/LABEL.jsonl
+    label, workdir = item.split("=", 1)
+    kept = ROOT / "experiments" / "curves" / f"{label}.jsonl"
+    kept.parent.mkdir(exist_ok=True)
+    shutil.copyfile(pathlib.Path(workdir) / "metrics.jsonl", kept)
+    text += (f"\n## Training curve: {label}\n\n(from"
+             f" {kept.relative_to(ROOT)})\n\n{curve(kept.parent, kept.name)}"
+             "\n")
   (ROOT / "experiments" / "results.md").write_text(text)
   print(text)
 
