@@ -32,13 +32,31 @@ PHASES = ("drive", "to_walk", "climb", "settle", "to_wheel", "drive_goal")
 
 
 def one_trip(job) -> dict:
-  """Runs one trip in a worker process; returns its report."""
-  task, seed, riser, policy_dir, out, fps = job
+  """Runs one trip in a worker process; returns its report. A report
+  already under OUT for the same policy export and riser is reused, so an
+  interrupted or per-task run resumes."""
+  task, seed, riser, policy_dir, out, fps, noise, settle_s = job
+  done = out / task / str(seed) / "report.json"
+  stamp = json.dumps([_stamp(policy_dir), riser, noise, settle_s])
+  if done.is_file():
+    report = json.loads(done.read_text())
+    if report.get("trips_stamp") == stamp:
+      return report
+  trip.SETTLE_S = settle_s
   cfg = trip.TripConfig(task=task, spec=trip.trip_spec(riser=riser),
-                        seed=seed, fps=fps)
+                        seed=seed, fps=fps, start_noise=tuple(noise))
   policy, env_cfg = trip.load_policy(policy_dir, task)
-  return trip.run(cfg, policy, env_cfg, out / task / str(seed),
-                  str(policy_dir))
+  report = trip.run(cfg, policy, env_cfg, done.parent, str(policy_dir))
+  report["trips_stamp"] = stamp
+  done.write_text(json.dumps(report, indent=1))
+  return report
+
+
+def _stamp(policy_dir: pathlib.Path) -> str:
+  """The export's identity: its meta.json's env steps and array digests."""
+  meta = json.loads((policy_dir / "meta.json").read_text())
+  return json.dumps([meta.get("env_steps"), meta.get("sha256")],
+                    sort_keys=True)
 
 
 def failure_kind(report: dict) -> str:
@@ -60,11 +78,14 @@ def task_table(task: str, reports: list, riser: float) -> str:
   lo, hi = evaluate.wilson(wins, n)
   ends = collections.Counter(failure_kind(r) for r in reports
                              if not r["success"])
+  distinct = len({json.dumps([r["success"], r["failure"], r["time_s"],
+                              r["final_xy"]]) for r in reports})
   lines = [
       f"## {task}, riser {riser * 100:.0f} cm", "",
       f"Success {wins} of {n}: {wins / n:.2f} (95 % CI {lo:.2f}-{hi:.2f});"
       " video of seed 0: "
-      f"{reports[0].get('video', 'none')}.", "",
+      f"{reports[0].get('video', 'none')}. Distinct trips (by outcome, end"
+      f" time and end position): {distinct} of {n}.", "",
       "| how failed trips ended | trips |", "| --- | --- |",
       *([f"| {k} | {v} |" for k, v in ends.most_common()]
         or ["| (none failed) | 0 |"]), "",
@@ -83,6 +104,12 @@ def main():
   p.add_argument("--trips", type=int, default=20)
   p.add_argument("--workers", type=int, default=2)
   p.add_argument("--riser", type=float, default=0.12, help="m")
+  p.add_argument("--start-noise", type=float, nargs=3,
+                 default=(0.3, 0.1, 5.0), metavar=("X_M", "Y_M", "YAW_DEG"),
+                 help="start drawn per seed within +- these of the nominal"
+                 " start (default: 0.3 0.1 5)")
+  p.add_argument("--settle-s", type=float, default=trip.SETTLE_S,
+                 help="the post-climb TG ramp-down (s; default: trip's)")
   p.add_argument("--policies", type=pathlib.Path,
                  default=ROOT / "models" / "policies")
   p.add_argument("--out", type=pathlib.Path, default=ROOT / "runs" / "trips")
@@ -91,7 +118,7 @@ def main():
   args = p.parse_args()
   tasks = args.task or ["ascent", "descent"]
   jobs = [(t, s, args.riser, args.policies / t, args.out,
-           10.0 if s == 0 else 0.0)
+           10.0 if s == 0 else 0.0, list(args.start_noise), args.settle_s)
           for t in tasks for s in range(args.trips)]
   ctx = multiprocessing.get_context("spawn")
   with ctx.Pool(args.workers) as pool:
@@ -100,9 +127,13 @@ def main():
   for r in reports:
     by_task[r["task"]].append(r)
   cmd = " ".join(["python experiments/trips.py"] + sys.argv[1:])
+  x, y, yaw = args.start_noise
   text = ("# Whole trips with the shipped policies\n\nWritten by\n\n    "
           + cmd + "\n\nfrom `quadchair.trip`'s reports (OUT/TASK/SEED/"
-          "report.json), policies from models/policies/.\n\n"
+          "report.json), policies from models/policies/. Each seed starts"
+          f" within +-{x:g} m along, +-{y:g} m across the corridor and"
+          f" +-{yaw:g} deg of yaw of the nominal start; the post-climb TG"
+          f" ramp-down takes {args.settle_s:g} s.\n\n"
           + "\n\n".join(task_table(t, by_task[t], args.riser)
                         for t in tasks) + "\n")
   args.md.write_text(text)

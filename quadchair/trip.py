@@ -111,7 +111,10 @@ NEAR_M = 0.8  # m, hits this close (along travel) define the floor level
 AHEAD_M = 0.3  # m, stairs are looked for beyond this (along travel)
 RANGE_MARGIN = 0.2  # m, rays expected to hit within range minus this
 MAP_MARGIN = 0.2  # m, map fallback begins this before the braking point
-SETTLE_S = 1.0  # s, TG amplitude ramp-down after the climb (stepping to a stop)
+# s, TG amplitude ramp-down after the climb (stepping to a stop): the
+# trained ascent policy reaches its goal at ~1 m/s, and a 1 s ramp tipped
+# it over (experiments/trips.md).
+SETTLE_S = 2.0
 REST_S = 0.5  # s of stillness after each transition
 STILL_SPEED = 0.05  # m/s, trunk speed below which the robot is at rest
 STILL_S = 0.5  # s, at rest this long without a break counts as still
@@ -146,6 +149,9 @@ class TripConfig:
   seed: int = 0
   margin: float = 1.0  # start and goal this far from the corridor ends
   climb_goal_index: int | None = None  # env goal; None = the full 7 m
+  # Start drawn from the seed, uniform within +-these (m, m, deg) of the
+  # nominal start on the corridor's centre line; 0 = the nominal start.
+  start_noise: tuple = (0.0, 0.0, 0.0)
   fps: float = 10.0  # video frames per simulated second; 0 = no video
   width: int = 480
   height: int = 360
@@ -158,15 +164,21 @@ class TripConfig:
           f"mass={self.mass} kg: give a passenger mass in (0, 200] kg")
     if not (math.isfinite(self.fps) and self.fps >= 0):
       raise TripError(f"fps={self.fps}: give video frames per second >= 0")
+    if len(self.start_noise) != 3 or not all(
+        math.isfinite(v) and v >= 0 for v in self.start_noise):
+      raise TripError(
+          f"start_noise={self.start_noise}: give (x m, y m, yaw deg) >= 0")
     if self.climb_goal_index is not None and self.climb_goal_index < 0:
       raise TripError(
           f"climb_goal_index={self.climb_goal_index}: must be >= 0")
 
 
 def env_config(task: str, spec: stairs.StairSpec, base=None):
-  """The stair env's config on the trip scene; `base` = a trained env's."""
-  c = env_lib.default_config(task) if base is None else (
-      ml_collections.ConfigDict(base.to_dict()))
+  """The stair env's config on the trip scene; `base` = a trained env's
+  (fields added since it was trained take their defaults)."""
+  c = env_lib.default_config(task if base is None else base.task)
+  if base is not None:
+    c.update(base.to_dict())
   if c.task != task:
     raise TripError(
         f"the policy was trained for {c.task!r}, not {task!r}: run the trip"
@@ -583,8 +595,12 @@ class Trip:
     m, d = self.model, self.data
     m.body_mass[:] = self.env.mj_model.body_mass
     m.body_inertia[:] = self.env.mj_model.body_inertia
-    wheeled.place_on_wheels(m, d, self.ids, self.geom, (self.start_x, 0.0),
-                            0.0, self.floor_z(self.start_x), self.descent)
+    noise = np.random.default_rng(self.cfg.seed).uniform(-1.0, 1.0, 3)
+    dx, dy, dyaw = noise * np.asarray(self.cfg.start_noise)
+    x = self.start_x + dx
+    wheeled.place_on_wheels(m, d, self.ids, self.geom, (x, dy),
+                            math.radians(dyaw), self.floor_z(x),
+                            self.descent)
     self._set_scene()
     mujoco.mj_forward(m, d)
     hold = d.qpos[self._wheel_q].copy()

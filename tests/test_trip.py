@@ -149,6 +149,31 @@ def test_a_recording_too_short_to_weight_says_so():
 
 
 @pytest.mark.slow
+def test_start_noise_moves_the_start_by_seed():
+  """With start noise each seed starts elsewhere (within the bounds); seed
+  and noise 0 keep the nominal start."""
+  starts = []
+  for seed, noise in ((0, (0.0, 0.0, 0.0)), (1, (0.3, 0.1, 5.0)),
+                      (2, (0.3, 0.1, 5.0))):
+    t = trip.Trip(trip.TripConfig(fps=0, seed=seed, start_noise=noise))
+    t.reset()
+    starts.append((t.trunk_x() - t.start_x,
+                   float(t.data.xpos[t.ids.trunk][1])))
+    t.close()
+  (x0, y0), (x1, y1), (x2, y2) = starts
+  assert abs(y0) < 0.01 and abs(x1 - x2) > 1e-3
+  assert max(abs(x1 - x0), abs(x2 - x0)) <= 0.3 + 0.02
+  assert max(abs(y1), abs(y2)) <= 0.1 + 0.02
+
+
+def test_bad_start_noise_is_refused():
+  with pytest.raises(trip.TripError, match="start_noise"):
+    trip.TripConfig(start_noise=(math.nan, 0.0, 0.0))
+  with pytest.raises(trip.TripError, match="start_noise"):
+    trip.TripConfig(start_noise=(0.1, -1.0, 0.0))
+
+
+@pytest.mark.slow
 def test_riser_zero_stops_by_the_map(flat_run):
   t, ev, report = flat_run
   assert ev["stop_source"] == "map"
