@@ -833,10 +833,9 @@ def _parser() -> argparse.ArgumentParser:
                  help="where the grid's cells and table go (default: the"
                  " grid file's path without .json)")
   p.add_argument("--mjx-episodes", type=int, default=0,
-                 help="also run the first N episodes in MJX, on the full"
-                 " model and on the training variant, and report whether"
-                 " each one's success rate and CPU MuJoCo's differ beyond"
-                 " the sampling error")
+                 help="also run the first N episodes in MJX (full model"
+                 " and training variant); report if their success differs"
+                 " from C MuJoCo's beyond sampling error")
   p.add_argument("--no-progress", action="store_true",
                  help="no progress bar")
   p.add_argument("--print-config", action="store_true",
