@@ -16,6 +16,7 @@ import collections
 import json
 import multiprocessing
 import pathlib
+import shutil
 import sys
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
@@ -115,6 +116,10 @@ def main():
   p.add_argument("--out", type=pathlib.Path, default=ROOT / "runs" / "trips")
   p.add_argument("--md", type=pathlib.Path,
                  default=ROOT / "experiments" / "trips.md")
+  p.add_argument("--videos", type=lambda v: pathlib.Path(v) if v else None,
+                 default=ROOT / "experiments" / "figures",
+                 help="where seed 0's trip.mp4 is kept as trip_TASK.mp4"
+                 " (empty: not kept)")
   args = p.parse_args()
   tasks = args.task or ["ascent", "descent"]
   jobs = [(t, s, args.riser, args.policies / t, args.out,
@@ -126,6 +131,12 @@ def main():
   by_task = collections.defaultdict(list)
   for r in reports:
     by_task[r["task"]].append(r)
+  for t in tasks:  # seed 0's video, kept next to the table
+    video = args.out / t / "0" / "trip.mp4"
+    if args.videos and video.is_file():
+      kept = args.videos / f"trip_{t}.mp4"
+      shutil.copyfile(video, kept)
+      by_task[t][0]["video"] = str(kept.relative_to(ROOT))
   cmd = " ".join(["python experiments/trips.py"] + sys.argv[1:])
   x, y, yaw = args.start_noise
   text = ("# Whole trips with the shipped policies\n\nWritten by\n\n    "
@@ -133,7 +144,9 @@ def main():
           "report.json), policies from models/policies/. Each seed starts"
           f" within +-{x:g} m along, +-{y:g} m across the corridor and"
           f" +-{yaw:g} deg of yaw of the nominal start; the post-climb TG"
-          f" ramp-down takes {args.settle_s:g} s.\n\n"
+          f" ramp-down takes {args.settle_s:g} s (trip.SETTLE_S is 2 s;"
+          " experiments/trips_settle_1s.md holds the same ascent trips with"
+          " the earlier 1 s).\n\n"
           + "\n\n".join(task_table(t, by_task[t], args.riser)
                         for t in tasks) + "\n")
   args.md.write_text(text)
