@@ -243,11 +243,10 @@ def parse(argv):
   p.add_argument("--max-seconds", type=float, default=8.0,
                  help="episode cap (s of simulated time)")
   args, rest = p.parse_known_args(argv)
-  overrides = []
-  for a in rest:
-    if not a.startswith("--config."):
-      p.error(f"unknown argument {a!r}")
-    overrides.append(config.split_override(a))
+  try:
+    overrides = config.overrides_from(rest)
+  except config.ConfigError as e:
+    p.error(str(e))
   cfg = config.apply_overrides(config.load_preset(args.config), overrides)
   return args, cfg
 

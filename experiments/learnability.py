@@ -742,11 +742,10 @@ def parse(argv):
                  help="skip the named riser x mass cells")
   p.add_argument("--json")
   args, rest = p.parse_known_args(argv)
-  overrides = []
-  for a in rest:
-    if not a.startswith("--config."):
-      p.error(f"unknown argument {a!r}")
-    overrides.append(config.split_override(a))
+  try:
+    overrides = config.overrides_from(rest)
+  except config.ConfigError as e:
+    p.error(str(e))
   cfg = config.apply_overrides(config.load_preset(args.config), overrides)
   return args, cfg
 

@@ -159,6 +159,15 @@ def apply_overrides(c: ml_collections.ConfigDict, overrides):
   return c
 
 
+def overrides_from(args) -> list:
+  """['--config.a.b=v', ...] (argparse's leftovers) -> [('a.b', 'v'), ...];
+  anything else is refused with one line."""
+  for a in args:
+    if not a.startswith("--config."):
+      raise ConfigError(f"unknown argument {a!r}; see --help")
+  return [split_override(a) for a in args]
+
+
 def split_override(arg: str):
   """'--config.a.b=v' -> ('a.b', 'v'); raises on a malformed flag."""
   body = arg[len("--config."):]

@@ -82,13 +82,7 @@ def parse_args(argv):
   p.add_argument("--print-config", action="store_true",
                  help="print the resolved config (JSON) and exit")
   args, rest = p.parse_known_args(argv)
-  overrides = []
-  for a in rest:
-    if a.startswith("--config."):
-      overrides.append(config_lib.split_override(a))
-    else:
-      raise config_lib.ConfigError(f"unknown argument {a!r}; see --help")
-  return args, overrides
+  return args, config_lib.overrides_from(rest)
 
 
 def _diff(a: dict, b: dict, prefix=""):
