@@ -43,9 +43,9 @@ def one_trip(job) -> dict:
     report = json.loads(done.read_text())
     if report.get("trips_stamp") == stamp:
       return report
-  trip.SETTLE_S = settle_s
   cfg = trip.TripConfig(task=task, spec=trip.trip_spec(riser=riser),
-                        seed=seed, fps=fps, start_noise=tuple(noise))
+                        seed=seed, fps=fps, start_noise=tuple(noise),
+                        settle_s=settle_s)
   policy, env_cfg = trip.load_policy(policy_dir, task)
   report = trip.run(cfg, policy, env_cfg, done.parent, str(policy_dir))
   report["trips_stamp"] = stamp
@@ -144,7 +144,8 @@ def main():
           "report.json), policies from models/policies/. Each seed starts"
           f" within +-{x:g} m along, +-{y:g} m across the corridor and"
           f" +-{yaw:g} deg of yaw of the nominal start; the post-climb TG"
-          f" ramp-down takes {args.settle_s:g} s (trip.SETTLE_S is 2 s;"
+          f" ramp-down takes {args.settle_s:g} s (the trip's default is"
+          f" {trip.SETTLE_S:g} s;"
           " experiments/trips_settle_1s.md holds the same ascent trips with"
           " the earlier 1 s).\n\n"
           + "\n\n".join(task_table(t, by_task[t], args.riser)

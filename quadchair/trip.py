@@ -152,6 +152,7 @@ class TripConfig:
   # Start drawn from the seed, uniform within +-these (m, m, deg) of the
   # nominal start on the corridor's centre line; 0 = the nominal start.
   start_noise: tuple = (0.0, 0.0, 0.0)
+  settle_s: float = SETTLE_S  # s, the post-climb TG ramp-down
   fps: float = 10.0  # video frames per simulated second; 0 = no video
   width: int = 480
   height: int = 360
@@ -164,6 +165,8 @@ class TripConfig:
           f"mass={self.mass} kg: give a passenger mass in (0, 200] kg")
     if not (math.isfinite(self.fps) and self.fps >= 0):
       raise TripError(f"fps={self.fps}: give video frames per second >= 0")
+    if not (math.isfinite(self.settle_s) and self.settle_s > 0):
+      raise TripError(f"settle_s={self.settle_s}: give a ramp-down > 0 s")
     if len(self.start_noise) != 3 or not all(
         math.isfinite(v) and v >= 0 for v in self.start_noise):
       raise TripError(
@@ -826,9 +829,9 @@ class Trip:
     twist = np.asarray(info["twist"])
     chair_now = d.ctrl[self.ids.chair_act].copy()
     n_sub = int(round(c.tg_dt / c.sim_dt))
-    fade = wheeled.Ramp(np.ones(1), np.zeros(1), SETTLE_S)
+    fade = wheeled.Ramp(np.ones(1), np.zeros(1), self.cfg.settle_s)
     legs = None
-    for k in range(int(round(SETTLE_S / c.tg_dt))):
+    for k in range(int(round(self.cfg.settle_s / c.tg_dt))):
       phase = np.asarray(gait.advance_phase(phase, freq, c.tg_dt))
       tg = np.asarray(gait.blend(phase, twist, self.travel, gp))
       feet = self.stance + fade((k + 1) * c.tg_dt)[0] * (tg + residuals)
