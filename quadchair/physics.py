@@ -17,7 +17,8 @@ to full-model vectors after one (welded joints at their held values, at
 rest), so the env's ids and shapes stay the full model's.
 
 `MjxPhysics` is MJX (`mjx.step`): the GPU path, vmapped and jitted with the
-rest of the env.
+rest of the env. On the training variant its step runs the narrow phase on
+each collider's nearest boxes only (`quadchair.broadphase`, exact).
 
 `MujocoPhysics` steps C MuJoCo: `mujoco.batch.Batch` runs every env of a
 vmapped call on a C thread pool, bit-identical to one `MjData` per env at any
@@ -49,6 +50,7 @@ from mujoco import batch as mj_batch
 from mujoco import mjx
 import numpy as np
 
+from quadchair import broadphase
 from quadchair import constants
 from quadchair import scene
 from quadchair import sensors
@@ -167,6 +169,15 @@ class MjxPhysics:
     self._ids = ids
     self._lidar = lidar_cfg
     self._layout = layout
+    # The variant's contacts: each collider against its nearest boxes only
+    # (exact, quadchair.broadphase); the full model stays mjx.step's.
+    self._culls = (broadphase.plan(m) if layout is not None and impl == "jax"
+                   else {})
+
+  def _mjx_step(self, model, d):
+    if self._culls:
+      return broadphase.step(model, d, self._culls)
+    return mjx.step(model, d)
 
   def _mapped(self, d: mjx.Data):
     """`d` as the env reads it: full-model qpos and qvel."""
@@ -209,7 +220,7 @@ class MjxPhysics:
     d = d.replace(ctrl=self._ctrl(ctrl))
 
     def substep(d, _):
-      return mjx.step(model, d), None
+      return self._mjx_step(model, d), None
 
     return self._mapped(jax.lax.scan(substep, d, None, length=nstep)[0])
 
