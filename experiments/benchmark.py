@@ -3,7 +3,8 @@
   python experiments/benchmark.py --out bench.json [--envs 1024 4096 8192]
 
 physics: mjx.step of the PD-held robot (home posture, 57 kg passenger) on the
-  default stair scene, vmapped; physics steps/s.
+  default stair scene, vmapped; physics steps/s (the training variant with
+  the env's broadphase, quadchair.broadphase).
 env: StairEnv.step with every sensor on (control steps/s, i.e. policy
   decisions), with and without LiDAR; plus the peak device memory.
 train: one PPO training iteration (`ppo.Trainer.iteration`: unrolls, GAE,
@@ -39,6 +40,7 @@ import mujoco  # pylint: disable=wrong-import-position
 from mujoco import mjx  # pylint: disable=wrong-import-position
 
 import quadchair  # pylint: disable=wrong-import-position,unused-import
+from quadchair import broadphase  # pylint: disable=wrong-import-position
 from quadchair import chair  # pylint: disable=wrong-import-position
 from quadchair import config  # pylint: disable=wrong-import-position
 from quadchair import env as env_lib  # pylint: disable=wrong-import-position
@@ -107,14 +109,18 @@ def physics(batch: int, unroll: int = 10, physics_model: str = "full"):
   dx = jax.tree_util.tree_map(lambda x: jp.broadcast_to(x, (batch,) + x.shape),
                               dx)
 
+  # The variant steps as the env's MJX backend steps it (quadchair.broadphase).
+  culls = broadphase.plan(model) if physics_model == "training" else {}
+  step = (lambda m, d: broadphase.step(m, d, culls)) if culls else mjx.step
+
   @jax.jit
   def run(d):
     def body(d, _):
-      return jax.vmap(mjx.step, in_axes=(None, 0))(mx, d), None
+      return jax.vmap(step, in_axes=(None, 0))(mx, d), None
     return jax.lax.scan(body, d, None, length=unroll)[0]
 
   rec = {"kind": "physics", "envs": batch, "physics_model": physics_model,
-         "nv": model.nv, "npair": model.npair}
+         "nv": model.nv, "npair": model.npair, "broadphase": bool(culls)}
   return run, dx, rec, unroll * batch
 
 

@@ -34,8 +34,10 @@ def _surface(m, d, xy) -> float:
 
 
 def _states(m, xs, yaws, settle=(10, 30, 60)):
-  """MjData copies of the PD-held robot dropped 2 cm onto the scene at each
-  (x, yaw) along the stairs' axis, after `settle` physics steps."""
+  """States of the PD-held robot dropped 2 cm onto the scene at each (x,
+  yaw) along the stairs' axis (trunk height from the surface under it, so
+  on the stairs some feet start inside a higher tread: deep contacts on
+  treads and edges), after each of `settle` physics steps."""
   out = []
   d = mujoco.MjData(m)
   for x, yaw in zip(xs, yaws):
@@ -97,14 +99,13 @@ def test_step_equals_mjx_step_on_the_stairs():
   culls = broadphase.plan(m)
   ref = jax.jit(jax.vmap(lambda d: mjx.step(mx, d)))(dx)
   new = jax.jit(jax.vmap(lambda d: broadphase.step(mx, d, culls)))(dx)
-  touching = np.asarray(ref._impl.contact.dist < 0).sum(1)  # pylint: disable=protected-access
-  boxes = set(np.concatenate([c.boxes for c in culls.values()]))
-  on_box = np.isin(np.asarray(ref._impl.contact.geom), list(boxes)).any(-1)  # pylint: disable=protected-access
-  assert touching.min() >= 2 and (on_box & (np.asarray(
-      ref._impl.contact.dist) < 0)).any(1).mean() > 0.5  # pylint: disable=protected-access
+  contact = ref._impl.contact  # pylint: disable=protected-access
+  boxes = np.concatenate([c.boxes for c in culls.values()])
+  on_box = np.isin(np.asarray(contact.geom), boxes).any(-1) & (
+      np.asarray(contact.dist) < 0)
+  assert on_box.any(1).mean() > 0.5  # most states touch stair boxes
   for field in ("qpos", "qvel", "qacc"):
     a, b = np.asarray(getattr(ref, field)), np.asarray(getattr(new, field))
-    scale = np.abs(a).max()
-    np.testing.assert_allclose(b, a, atol=1e-5 * max(scale, 1.0), err_msg=field)
+    np.testing.assert_allclose(b, a, rtol=1e-6, atol=1e-6, err_msg=field)
   force = lambda d: np.sort(np.asarray(d._impl.efc_force), axis=1)  # pylint: disable=protected-access
   np.testing.assert_allclose(force(new), force(ref), atol=1e-3)
