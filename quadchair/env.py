@@ -314,8 +314,12 @@ class StairEnv:
     (data, info, fell), _ = jax.lax.scan(
         tg_update, (data, info, jp.zeros((), bool)), jp.arange(self._n_tg)
     )
-    readings = self.physics.readings(data)
-    obs, out, info = self.finish_step(info, readings, action, data, fell)
+    # The rays are cast once, on the data each env keeps (stepped, or reset
+    # where the episode ended), instead of on both.
+    readings = self.physics.readings(data, lidar=False)
+    info, readings, finite = self.begin_finish(info, readings, data)
+    seen = info  # what this decision's observation reads
+    out, info = self.conclude(info, readings, action, data, fell, finite)
     reward, terms = out["reward"], out["terms"]
     done, success = out["done"], out["success"]
     ep_return = info["episode_return"]
@@ -326,11 +330,16 @@ class StairEnv:
     cur = curriculum.update(c.curriculum, cur, done, success)
     rng, key_reset = jax.random.split(info["rng"])
     info = {**info, "rng": rng}
-    r_data, r_info, r_obs = self._reset_episode(key_reset, cur, active=done)
+    r_data, r_info, r_readings = self._reset_state(key_reset, cur, active=done,
+                                                   lidar=False)
     keep = {"truncation", "time_out"}
     select = lambda a, b: jp.where(done, a, b)
     data = jax.tree_util.tree_map(select, r_data, data)
-    obs = jax.tree_util.tree_map(select, r_obs, obs)
+    readings = jax.tree_util.tree_map(select, r_readings, readings)
+    readings = readings._replace(lidar=self.physics.lidar(data))
+    obs = self.observe(
+        {k: jax.tree_util.tree_map(select, r_info[k], v)
+         for k, v in seen.items()}, readings)
     info = {
         k: (v if k in keep else jax.tree_util.tree_map(select, r_info[k], v))
         for k, v in info.items()
@@ -349,10 +358,21 @@ class StairEnv:
     `data` needs qpos, qvel, geom_xpos and geom_xmat (MJX Data or a view of
     C MuJoCo's); `fell` is a fall seen at an intermediate TG update.
     """
+    info, readings, finite = self.begin_finish(info, readings, data)
+    obs = self.observe(info, readings)
+    out, info = self.conclude(info, readings, action, data, fell, finite)
+    return obs, out, info
+
+  def begin_finish(self, info, readings: sensors.Readings, data):
+    """(info, readings, finite) that a decision's observation sees: the
+    step counted, non-finite readings made safe."""
     info = {**info, "step": info["step"] + 1}
     finite = physics_finite(data, readings)
-    readings = _sanitize(readings, finite)
-    obs = self.observe(info, readings)
+    return info, _sanitize(readings, finite), finite
+
+  def conclude(self, info, readings: sensors.Readings, action, data, fell,
+               finite):
+    """(outcome, info for the next decision) after `begin_finish`."""
     out = self.outcome(info, readings, action, data, fell, finite)
     seat_abs = jp.maximum(jp.abs(out["seat_pitch"]), jp.abs(out["seat_roll"]))
     info = {
@@ -368,7 +388,7 @@ class StairEnv:
         "truncation": out["timeout"].astype(jp.float32),
         "time_out": out["timeout"].astype(jp.float32),
     }
-    return obs, out, info
+    return out, info
 
   def nav_direction(self, info, xy):
     f = self._field
@@ -671,6 +691,13 @@ class StairEnv:
   def _reset_episode(self, rng, cur: curriculum.State, active=None):
     """A new episode's (data, info, obs); `active` (bool) tells a backend
     which envs really restart (the others' results are discarded)."""
+    data, info, readings = self._reset_state(rng, cur, active)
+    return data, info, self.observe(info, readings)
+
+  def _reset_state(self, rng, cur: curriculum.State, active=None,
+                   lidar=True):
+    """A new episode's (data, info, readings); `lidar=False` leaves the
+    rays to the caller (`physics.lidar`)."""
     k_scene, k_start, rng = jax.random.split(rng, 3)
     riser, goal_index, mass, distance = self.scene_params(k_scene, cur)
     qpos = self.start_qpos(k_start, riser)
@@ -678,13 +705,12 @@ class StairEnv:
         qpos, jp.asarray(self._home_ctrl, jp.float32),
         self.mocap_pos(riser, goal_index), mass, active,
     )
-    readings = self.physics.readings(data)._replace(
+    readings = self.physics.readings(data, lidar)._replace(
         toe_force=jp.zeros((4, 3))
     )
     info = self.initial_info(rng, cur, riser, goal_index, mass, distance,
                              readings)
-    obs = self.observe(info, readings)
-    return data, info, obs
+    return data, info, readings
 
   def initial_info(self, rng, cur, riser, goal_index, mass, distance,
                    readings) -> dict[str, Any]:

@@ -5,7 +5,8 @@ curriculum) and a physics backend with one interface:
 
   reset(qpos, ctrl, mocap_pos, mass, active) -> data   (kinematics computed)
   step(data, ctrl, mass, nstep, sense) -> data          (nstep physics steps)
-  readings(data) -> sensors.Readings
+  readings(data, lidar) -> sensors.Readings    (lidar=False: rays may wait)
+  lidar(data) -> (R,) LiDAR distances
 
 `data` is whatever the backend carries in the env State; the env reads only
 `qpos`, `qvel`, `xpos`, `xmat`, `geom_xpos` and `geom_xmat` from it.
@@ -224,10 +225,16 @@ class MjxPhysics:
 
     return self._mapped(jax.lax.scan(substep, d, None, length=nstep)[0])
 
-  def readings(self, data) -> sensors.Readings:
+  def readings(self, data, lidar: bool = True) -> sensors.Readings:
+    """Readings of `data`; `lidar=False` leaves the rays to `lidar`."""
     if self._layout is not None:  # from_mjx indexes full-model qpos / qvel
       data = data.data.replace(qpos=data.qpos, qvel=data.qvel)
-    return sensors.from_mjx(self.model, data, self._ids, self._lidar)
+    return sensors.from_mjx(self.model, data, self._ids, self._lidar, lidar)
+
+  def lidar(self, data) -> jax.Array:
+    """(R,) LiDAR distances (m) of `data`."""
+    d = data if self._layout is None else data.data
+    return sensors.lidar_mjx(self.model, d, self._ids, self._lidar)
 
 
 # ---------------------------------------------------------------------------
@@ -531,7 +538,9 @@ class MujocoPhysics:
         jp.asarray(mass, jp.float32), jp.asarray(sense, bool), data.lidar,
     )
 
-  def readings(self, data: CData) -> sensors.Readings:
+  def readings(self, data: CData, lidar: bool = True) -> sensors.Readings:
+    """Readings of `data`; its rays were cast in C (`lidar` is moot)."""
+    del lidar
     ids = self._ids
     return sensors.Readings(
         pos=data.xpos[ids.trunk],
@@ -546,3 +555,7 @@ class MujocoPhysics:
         lidar=data.lidar,
         chair_pos=data.qpos[jp.asarray(ids.chair_qpos)],
     )
+
+  def lidar(self, data: CData) -> jax.Array:
+    """(R,) LiDAR distances (m) cast in C with the last sensing step."""
+    return data.lidar

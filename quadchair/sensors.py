@@ -104,26 +104,39 @@ def _toe_forces(geom1, geom2, force_world, toe_geoms):
   return (on2 - on1) @ force_world
 
 
-def from_mjx(m: mjx.Model, d: mjx.Data, ids: scene.Ids, lidar_cfg) -> Readings:
-  """Readings from an MJX Data (one environment; vmap for a batch)."""
+def lidar_mjx(m: mjx.Model, d: mjx.Data, ids: scene.Ids,
+              lidar_cfg) -> jax.Array:
+  """(R,) LiDAR distances (m) from an MJX Data, misses at max range."""
+  if not lidar_cfg.enabled:
+    return jp.zeros((0,))
+  origins = d.site_xpos[jp.asarray(ids.lidar_sites)]  # (2, 3)
+  dirs = _lidar_world(d.xmat[ids.trunk], lidar_cfg)
+  group = tuple(int(g == constants.SCENE_GEOM_GROUP) for g in range(6))
+
+  def cast(p, v):
+    dist, _ = mjx.ray(m, d, p, v, geomgroup=group)
+    return dist
+
+  dist = jax.vmap(jax.vmap(cast, in_axes=(None, 0)), in_axes=(0, 0))(
+      origins, dirs
+  ).reshape(-1)
+  return jp.where(
+      (dist < 0) | (dist > lidar_cfg.max_range), lidar_cfg.max_range, dist
+  )
+
+
+def from_mjx(m: mjx.Model, d: mjx.Data, ids: scene.Ids, lidar_cfg,
+             lidar: bool = True) -> Readings:
+  """Readings from an MJX Data (one environment; vmap for a batch).
+
+  `lidar=False` skips the ray casts (every ray reads the maximum range),
+  for a caller that casts them later (`lidar_mjx`) on the data it keeps.
+  """
   rot = d.xmat[ids.trunk]
-  if lidar_cfg.enabled:
-    origins = d.site_xpos[jp.asarray(ids.lidar_sites)]  # (2, 3)
-    dirs = _lidar_world(rot, lidar_cfg)
-    group = tuple(int(g == constants.SCENE_GEOM_GROUP) for g in range(6))
-
-    def cast(p, v):
-      dist, _ = mjx.ray(m, d, p, v, geomgroup=group)
-      return dist
-
-    dist = jax.vmap(jax.vmap(cast, in_axes=(None, 0)), in_axes=(0, 0))(
-        origins, dirs
-    ).reshape(-1)
-    lidar = jp.where(
-        (dist < 0) | (dist > lidar_cfg.max_range), lidar_cfg.max_range, dist
-    )
+  if lidar or not lidar_cfg.enabled:
+    ranges = lidar_mjx(m, d, ids, lidar_cfg)
   else:
-    lidar = jp.zeros((0,))
+    ranges = jp.full((num_rays(lidar_cfg),), float(lidar_cfg.max_range))
   contact = d._impl.contact  # pylint: disable=protected-access
   force, idx = mjx._src.support.contact_force_dim(m, d, 3)  # pylint: disable=protected-access
   frame = contact.frame[idx]  # (n, 3, 3): rows = normal, tangents
@@ -141,7 +154,7 @@ def from_mjx(m: mjx.Model, d: mjx.Data, ids: scene.Ids, lidar_cfg) -> Readings:
       toe_force=toe_force,
       toe_pos=d.xpos[jp.asarray(ids.toe_bodies)],
       seat_rot=d.xmat[ids.seat_body],
-      lidar=lidar,
+      lidar=ranges,
       chair_pos=d.qpos[jp.asarray(ids.chair_qpos)],
   )
 

@@ -275,6 +275,36 @@ def test_lidar_matches_analytic_distances(env, fns):
   assert np.any(np.array(want) < cfg.max_range)
 
 
+def test_observation_is_that_of_the_data_each_env_keeps(env, fns):
+  """The step casts the rays once, on the stepped or the reset data: its
+  observation equals the one finish_step (or the reset) would give."""
+
+  def expected(prev_info, out):
+    data, done = out.pipeline_state, out.done > 0
+    r = env.physics.readings(data)
+    r = jax.tree_util.tree_map(
+        lambda a, b: jp.where(done, a, b),
+        r._replace(toe_force=jp.zeros((4, 3))), r)
+    seen = {**out.info, "prev_lin_vel": jp.where(
+        done, out.info["prev_lin_vel"], prev_info["prev_lin_vel"])}
+    return env.observe(seen, r)
+
+  want = jax.jit(jax.vmap(expected))
+  state = fns["reset"](jax.random.split(jax.random.PRNGKey(3), B))
+  key, resets = jax.random.PRNGKey(4), 0
+  for _ in range(110):  # 2 s episodes: every env resets once at least
+    key, k = jax.random.split(key)
+    action = jax.random.uniform(k, (B, env.action_size), minval=-1, maxval=1)
+    out = fns["step"](state, action)
+    ref = want(state.info, out)
+    for name in ("state", "privileged_state"):
+      np.testing.assert_allclose(np.asarray(out.obs[name]),
+                                 np.asarray(ref[name]), rtol=1e-6, atol=1e-6)
+    resets += int(np.sum(out.done))
+    state = out
+  assert resets >= B
+
+
 @pytest.mark.parametrize(
     "field, value, message",
     [
