@@ -137,13 +137,15 @@ def _row(label, r: dict) -> str:
           f" {r['timeouts']} | {_stat(r, 'time_to_goal_s', '{:.1f}')} |"
           f" {_stat(r, 'distance_made_good_m')} |"
           f" {_stat(r, 'seat_pitch_peak_deg', '{:.1f}')} |"
-          f" {_stat(r, 'seat_av')} |")
+          f" {_stat(r, 'seat_pitch_from_set_peak_deg', '{:.1f}')} |"
+          f" {_stat(r, 'seat_aw_z')} | {_stat(r, 'seat_av')} |")
 
 
 HEADER = ("| scenario | episodes | success (95 % CI) | falls | time-outs |"
           " time to goal s | distance made good m | seat pitch peak deg |"
+          " seat pitch from set posture, peak deg | seat a_w z m/s^2 |"
           " seat a_v m/s^2 |\n| --- | --- | --- | --- | --- | --- | --- |"
-          " --- | --- |")
+          " --- | --- | --- | --- |")
 
 
 def ship(task, workdir, args) -> str:

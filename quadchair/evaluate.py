@@ -39,6 +39,7 @@ from quadchair import validation
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 G = 9.81
+FLIGHT_TOLERANCE = 0.01  # m: ground this close to a level is on that level
 
 
 class EvalError(ValueError):
@@ -227,6 +228,8 @@ class Worker:
     seat_p, seat_r, acc_z, power, seat_acc = [], [], [], [], []
     slips, slipping, touched = 0, np.zeros(4, bool), False
     prev_toe = np.asarray(sim.last_readings.toe_pos)
+    levels = self._levels()
+    on_flight = []
     steps, out, info = 0, None, sim.info
     t0 = time.monotonic()
 
@@ -250,6 +253,7 @@ class Worker:
       now = loaded & (speed > 0.2)
       slips += int(np.sum(now & ~slipping))
       slipping, prev_toe = now, np.asarray(r.toe_pos)
+      on_flight.append(self._on_flight(r.toe_pos, levels))
       touched |= bool(out["touched"])
       if renderer is not None and steps % 2 == 0:
         frames.append(renderer.frame(d, arrows=self._arrows(info)))
@@ -280,6 +284,7 @@ class Worker:
         "distance_made_good_m": goal_d0 - float(out["goal_distance"]),
         "displacement_m": float(np.linalg.norm(d.qpos[:2] - start)),
         **{f"seat_{k}": v for k, v in comfort.tilt(seat_r, seat_p).items()},
+        **self._seat_set_tilt(seat_p, on_flight),
         **seat,
         "passenger_acc_z_rms": float(np.sqrt(np.mean(np.square(acc_z)))),
         "passenger_acc_z_hz": _dominant_frequency(acc_z, dt),
@@ -288,6 +293,46 @@ class Worker:
         "episode_return": float(info["episode_return"]),
         "wall_s": time.monotonic() - t0,
     }
+
+  def _levels(self):
+    """(start, goal) surface heights (m) of this episode's staircase."""
+    sim = self.sim
+    built, riser = sim.env.built, float(sim.info["riser"])
+    start = sim.data.qpos[:2]
+    goal = np.asarray(sim.info["goal_center"], float)
+    return (float(built.surface_height(start[0], start[1], riser)),
+            float(built.surface_height(goal[0], goal[1], riser)), riser)
+
+  def _on_flight(self, toe_pos, levels) -> bool:
+    """Whether the robot is on the flight: some toe is over ground off the
+    start level, and not every toe is over the goal's level yet."""
+    start, goal, riser = levels
+    toe = np.asarray(toe_pos, float)
+    ground = self.sim.env.built.surface_height(toe[:, 0], toe[:, 1], riser)
+    off_start = np.any(np.abs(ground - start) > FLIGHT_TOLERANCE)
+    at_goal = np.all(np.abs(ground - goal) <= FLIGHT_TOLERANCE)
+    return bool(off_start and not at_goal)
+
+  def _seat_set_tilt(self, seat_pitch, on_flight):
+    """Seat pitch from its set posture (the chair's recline), peak and r.m.s.,
+    over the episode and on the flight (NaN when it never was).
+
+    The presets tilt the seat back (`chair.recline`) for footrest clearance
+    on the flight, a posture the passenger sits in from the start; how far
+    the seat moves away from it is what keeping the passenger level means
+    (issue 18's target: within 5 deg on the flight).
+    """
+    recline = self.sim.env.config.chair.recline
+    dev = np.degrees(np.asarray(seat_pitch, float) - recline)
+    out = {}
+    for name, part in (("", dev), ("flight_", dev[np.asarray(on_flight)])):
+      found = len(part) > 0
+      out[f"seat_pitch_from_set_{name}peak_deg"] = (
+          float(np.max(np.abs(part))) if found else math.nan)
+      out[f"seat_pitch_from_set_{name}rms_deg"] = (
+          float(np.sqrt(np.mean(part**2))) if found else math.nan)
+    out["flight_s"] = float(np.sum(on_flight)) * self.sim.env.config.ctrl_dt
+    return out
 
   def _seat_comfort(self, acc):
     """(row entries, weighted (n, 3) signal): ISO 2631-1 at the seat.
@@ -397,6 +442,13 @@ def summarize(rows, scenario: Scenario, meta: dict) -> dict:
       "distance_made_good_m": stat("distance_made_good_m"),
       "seat_pitch_peak_deg": stat("seat_pitch_peak_deg"),
       "seat_pitch_rms_deg": stat("seat_pitch_rms_deg"),
+      "seat_pitch_from_set_peak_deg": stat("seat_pitch_from_set_peak_deg"),
+      "seat_pitch_from_set_rms_deg": stat("seat_pitch_from_set_rms_deg"),
+      "seat_pitch_from_set_flight_peak_deg": stat(
+          "seat_pitch_from_set_flight_peak_deg"),
+      "seat_pitch_from_set_flight_rms_deg": stat(
+          "seat_pitch_from_set_flight_rms_deg"),
+      "flight_s": stat("flight_s"),
       "seat_roll_peak_deg": stat("seat_roll_peak_deg"),
       "seat_roll_rms_deg": stat("seat_roll_rms_deg"),
       "passenger_acc_z_rms": stat("passenger_acc_z_rms"),
@@ -429,6 +481,11 @@ def table(report: dict) -> str:
       f"distance made good  {m('distance_made_good_m')} m",
       f"seat pitch peak/rms {m('seat_pitch_peak_deg', '{:.1f}')} /"
       f" {m('seat_pitch_rms_deg', '{:.1f}')} deg",
+      f"  from set recline  {m('seat_pitch_from_set_peak_deg', '{:.1f}')} /"
+      f" {m('seat_pitch_from_set_rms_deg', '{:.1f}')} deg; on the flight"
+      f" {m('seat_pitch_from_set_flight_peak_deg', '{:.1f}')} /"
+      f" {m('seat_pitch_from_set_flight_rms_deg', '{:.1f}')} deg"
+      f" ({m('flight_s', '{:.1f}')} s)",
       f"seat roll peak/rms  {m('seat_roll_peak_deg', '{:.1f}')} /"
       f" {m('seat_roll_rms_deg', '{:.1f}')} deg",
       f"passenger acc z rms {m('passenger_acc_z_rms')} m/s^2 at"

@@ -2,6 +2,7 @@
 
 import json
 import math
+import types
 
 import jax
 import jax.numpy as jp
@@ -15,6 +16,7 @@ from quadchair import cpu_sim
 from quadchair import curriculum
 from quadchair import env as env_lib
 from quadchair import evaluate
+from quadchair import stairs
 
 
 @pytest.fixture(scope="module")
@@ -334,3 +336,34 @@ def test_report_isstrict_json(reports):
   assert [r["time_to_goal_s"] for r in back["rows"]] == [
       None if math.isnan(r["time_to_goal_s"]) else r["time_to_goal_s"]
       for r in rows]
+
+
+def test_on_the_flight_is_from_first_toe_off_the_start_to_last_on_the_goal():
+  worker = evaluate.Worker.__new__(evaluate.Worker)  # geometry only
+  worker.sim = types.SimpleNamespace(env=types.SimpleNamespace(
+      built=stairs.build(stairs.StairSpec())))
+  levels = (0.0, 1.2, 0.12)  # start floor, top landing (m), riser (m)
+
+  def toes(*xs):
+    return np.array([[x, y, 0.0] for x, y in zip(xs, (0.3, -0.3, 0.3, -0.3))])
+
+  assert not worker._on_flight(toes(-1.0, -1.0, -1.6, -1.6), levels)  # pylint: disable=protected-access
+  assert worker._on_flight(toes(0.05, -0.5, -1.0, -1.0), levels)  # pylint: disable=protected-access
+  assert worker._on_flight(toes(3.4, 3.4, 2.5, 2.5), levels)  # pylint: disable=protected-access
+  assert not worker._on_flight(toes(3.6, 3.6, 3.0, 3.0), levels)  # pylint: disable=protected-access
+
+
+def test_seat_pitch_is_also_measured_from_its_set_posture(reports):
+  rows = [r for name in ("flat", "stairs") for r in reports[name][0]]
+  for r in rows:
+    # The smoke preset does not recline: from level = from the set posture.
+    assert r["seat_pitch_from_set_peak_deg"] == pytest.approx(
+        r["seat_pitch_peak_deg"])
+    assert r["seat_pitch_from_set_rms_deg"] == pytest.approx(
+        r["seat_pitch_rms_deg"])
+  for r in reports["flat"][0]:  # no flight on a flat "staircase"
+    assert r["flight_s"] == 0.0
+    assert math.isnan(r["seat_pitch_from_set_flight_peak_deg"])
+  report = evaluate.summarize(rows, evaluate.Scenario("ascent"),
+                              reports["flat"][1])
+  assert "on the flight" in evaluate.table(report)
