@@ -12,9 +12,12 @@
 # A task whose .tgz lies in .device_carry/ (carry [".whl", ".device_carry"])
 # resumes from it; .device_carry/jaxcache.tgz, if there, seeds the XLA
 # compilation cache (the job packs it when it is small enough to come
-# back). TASKS="ascent" trains one task only. CPU test: DEVICE_JOB_CPU=1
-# skips the wheel install; RUNS and CARRY replace ./runs and ./.device_carry
-# (see tests/test_device_job.py).
+# back). TASKS="ascent" trains one task only. A run named TASK_TAG trains
+# TASK with the overrides in $EXTRA_TAG added (several settings side by
+# side, e.g. TASKS="ascent_a ascent_b" EXTRA_a=... EXTRA_b=...), resuming
+# from .device_carry/TASK_TAG.tgz or else TASK.tgz, and packs TASK_TAG.tgz.
+# CPU test: DEVICE_JOB_CPU=1 skips the wheel install; RUNS and CARRY
+# replace ./runs and ./.device_carry (see tests/test_device_job.py).
 set -uo pipefail
 out=$1; train_s=${2:-330}; episodes=${3:-32}; shift $(( $# < 3 ? $# : 3 ))
 here=$(cd "$(dirname "$0")/../.." && pwd)
@@ -32,7 +35,7 @@ if [[ "${DEVICE_JOB_CPU:-0}" != 1 ]]; then
   nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader \
     > "$out/gpu.txt" 2>&1
 fi
-export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_MEM_FRACTION=0.45
+export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_MEM_FRACTION
 export JAX_COMPILATION_CACHE_DIR="$runs/jaxcache"
 mkdir -p "$runs"
 [[ -f "$carry/jaxcache.tgz" ]] && tar -xzf "$carry/jaxcache.tgz" -C "$runs"
@@ -46,19 +49,32 @@ PY
 log "imports ok"
 
 read -r -a tasks <<< "${TASKS:-ascent descent}"
+# The GPU's memory, shared by the runs side by side.
+XLA_PYTHON_CLIENT_MEM_FRACTION=$(awk "BEGIN{print 0.9 / ${#tasks[@]}}")
+unpack() {  # unpack NAME TGZ: the pack's one top folder becomes runs/NAME
+  local tmp; tmp=$(mktemp -d "$runs/unpack.XXXX")
+  tar -xzf "$2" -C "$tmp" && rm -rf "$runs/$1" && mv "$tmp"/* "$runs/$1"
+  rm -rf "$tmp"
+}
 for task in "${tasks[@]}"; do
+  preset=${task%%_*}; extra=()
+  if [[ "$task" == *_* ]]; then
+    var="EXTRA_${task#*_}"; read -r -a extra <<< "${!var:-}"
+  fi
   resume=()
-  if [[ -f "$carry/$task.tgz" ]]; then
-    rm -rf "$runs/$task" && tar -xzf "$carry/$task.tgz" -C "$runs" \
-      && resume=(--resume)
-    log "$task: resuming $(ls "$runs/$task/checkpoints")"
+  pack="$carry/$task.tgz"; [[ -f "$pack" ]] || pack="$carry/$preset.tgz"
+  if [[ -f "$pack" ]]; then
+    unpack "$task" "$pack" && resume=(--resume)
+    log "$task: resuming $(ls "$runs/$task/checkpoints") from $pack"
   else
     rm -rf "$runs/$task"
   fi
-  timeout -k 90 -s TERM "$train_s" python3 -m quadchair.train --config="$task" \
-    --workdir "$runs/$task" --no-progress "${resume[@]}" \
+  log "$task: $preset ${extra[*]}"
+  timeout -k 90 -s TERM "$train_s" python3 -m quadchair.train \
+    --config="$preset" --workdir "$runs/$task" --no-progress "${resume[@]}" \
     --config.train.checkpoint_env=false --config.train.keep_checkpoints=1 \
-    --config.train.tensorboard=false "$@" > "$runs/train_$task.log" 2>&1 &
+    --config.train.tensorboard=false "$@" "${extra[@]}" \
+    > "$runs/train_$task.log" 2>&1 &
 done
 wait
 log "training done"
@@ -74,7 +90,7 @@ workers=$(( $(nproc) / ${#tasks[@]} ))
 for task in "${tasks[@]}"; do
   JAX_PLATFORMS=cpu JAX_COMPILATION_CACHE_DIR= timeout -k 10 -s TERM 150 \
     python3 -m quadchair.evaluate \
-    "$runs/$task/policy" --task "$task" --episodes "$episodes" \
+    "$runs/$task/policy" --task "${task%%_*}" --episodes "$episodes" \
     --workers "$workers" --out "$runs/$task/eval.json" \
     > "$runs/$task/eval.log" 2>&1 &
 done
