@@ -137,15 +137,38 @@ def _row(label, r: dict) -> str:
           f" {r['timeouts']} | {_stat(r, 'time_to_goal_s', '{:.1f}')} |"
           f" {_stat(r, 'distance_made_good_m')} |"
           f" {_stat(r, 'seat_pitch_peak_deg', '{:.1f}')} |"
-          f" {_stat(r, 'seat_pitch_from_set_peak_deg', '{:.1f}')} |"
+          f" {_stat(r, 'seat_pitch_from_set_flight_peak_deg', '{:.1f}')} |"
           f" {_stat(r, 'seat_aw_z')} | {_stat(r, 'seat_av')} |")
 
 
 HEADER = ("| scenario | episodes | success (95 % CI) | falls | time-outs |"
           " time to goal s | distance made good m | seat pitch peak deg |"
-          " seat pitch from set posture, peak deg | seat a_w z m/s^2 |"
+          " seat pitch from set posture on the flight, peak deg |"
+          " seat a_w z m/s^2 |"
           " seat a_v m/s^2 |\n| --- | --- | --- | --- | --- | --- | --- |"
           " --- | --- | --- | --- |")
+
+
+# Issue 18's targets for the passenger.
+AW_TARGET = 1.0  # m/s^2, ISO 2631-1 Wk-weighted seat a_w z
+LEVEL_TARGET = 5.0  # deg, seat pitch from its set posture on the flight
+
+
+def comfort_targets(full: dict) -> str:
+  """A sentence: the full-difficulty comfort measures against the targets."""
+  aw = full["seat_aw_z"]
+  tilt = full["seat_pitch_from_set_flight_peak_deg"]
+
+  def verdict(stat, target):
+    return "met" if stat and stat["max"] < target else "not met"
+
+  return (
+      f"Passenger comfort at full difficulty against issue 18's targets:"
+      f" seat a_w z (ISO 2631-1 Wk) {aw['mean']:.2f} m/s^2 mean,"
+      f" {aw['max']:.2f} worst episode, target < {AW_TARGET:g}:"
+      f" {verdict(aw, AW_TARGET)}; seat pitch from its set posture on the"
+      f" flight {tilt['mean']:.1f} deg mean peak, {tilt['max']:.1f} worst,"
+      f" target within {LEVEL_TARGET:g}: {verdict(tilt, LEVEL_TARGET)}.")
 
 
 def ship(task, workdir, args) -> str:
@@ -196,6 +219,8 @@ def ship(task, workdir, args) -> str:
       f" mean curriculum level {train['curriculum_level']}, mean episode"
       f" {train['episode_length_s']} s (training semantics: touches"
       " penalised, levels mixed).",
+      "",
+      comfort_targets(full),
   ]
   lines += ["", "Training curve (metrics.jsonl here; training episodes,"
             " all levels mixed):", "", curve(out)]

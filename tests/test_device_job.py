@@ -26,9 +26,9 @@ TINY = [
 PER_ITER = 4 * 2 * 8
 
 
-def _job(tmp, out, steps, cache_env):
-  env = {**cache_env, "DEVICE_JOB_CPU": "1", "TASKS": "ascent",
-         "RUNS": str(tmp / "runs"), "CARRY": str(tmp / "carry")}
+def _job(tmp, out, steps, cache_env, tasks="ascent", **extra):
+  env = {**cache_env, "DEVICE_JOB_CPU": "1", "TASKS": tasks,
+         "RUNS": str(tmp / "runs"), "CARRY": str(tmp / "carry"), **extra}
   out.mkdir(parents=True)
   proc = subprocess.run(
       ["bash", str(JOB), str(out), "600", "2", *TINY,
@@ -67,3 +67,18 @@ def test_job_packs_what_a_fresh_machine_resumes(tmp_path, cache_env):
   assert "resuming the policy on fresh envs" in (run / "train_ascent.log").read_text()
   report = json.loads((run / "eval.json").read_text())
   assert report["episodes"] == 2
+
+  # A tagged run: the same task with its own overrides, resumed from the
+  # task's pack under its own name.
+  shutil.copy(second / "ascent.tgz", tmp_path / "carry")
+  third = tmp_path / "out3"
+  _job(tmp_path, third, 4 * PER_ITER, cache_env, tasks="ascent_b",
+       EXTRA_b="--config.env.reward.scales.comfort=-0.5")
+  with tarfile.open(third / "ascent_b.tgz") as tar:
+    tar.extractall(tmp_path / "back_b", filter="data")
+  run = tmp_path / "back_b" / "ascent_b"
+  config = json.loads((run / "config.json").read_text())
+  assert config["env"]["reward"]["scales"]["comfort"] == -0.5
+  rows = [json.loads(l) for l in (run / "metrics.jsonl").read_text().splitlines()]
+  assert rows[-1]["env_steps"] == 4 * PER_ITER
+  assert json.loads((run / "eval.json").read_text())["episodes"] == 2
