@@ -199,12 +199,6 @@ class StairEnv:
     self._home_ctrl[self.ids.leg_act.reshape(-1)] = (
         legs.reshape(4, 5)[:, :4].reshape(-1)
     )
-    # The chair starts where its rule holds it on level ground, the seat
-    # already reclined (`chair.recline`): an episode does not begin by
-    # tipping the passenger back 20 deg (experiments/seat_start.md).
-    chair_start = np.asarray(chair.targets(c.chair, 0.0, self._descent))
-    self._home_qpos[self.ids.chair_qpos] = chair_start
-    self._home_ctrl[self.ids.chair_act] = chair_start
 
     # Navigation fields, one per curriculum goal distance: a goal `dist` m
     # along the line from the start to the scene's full goal (7 m away on

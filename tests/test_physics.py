@@ -209,18 +209,3 @@ def test_a_batch_that_cannot_fit_gets_one_line(tmp_path, capsys):
   assert len(err.strip().splitlines()) == 1
   assert not list((tmp_path / "w").glob("checkpoints/*"))
 
-
-def test_a_reclined_seat_starts_reclined_and_stays_there():
-  c = small_config()
-  c.chair.recline = 0.35  # rad, the presets' 20 deg
-  c.curriculum.enabled = False  # level 0 of a disabled curriculum: full
-  c.stairs.riser = 0.0  # and flat ground, so the trunk stays level
-  sim = cpu_sim.CpuSim(c)
-  sim.reset(jax.random.PRNGKey(0))
-  pitch, _ = sensors.pitch_roll(np.asarray(sim.last_readings.seat_rot))
-  assert float(pitch) == pytest.approx(0.35, abs=1e-3)  # no swing back
-  worst = 0.0
-  for _ in range(10):  # 0.2 s of the open-loop gait's ramp-in
-    _, out, _ = sim.step(np.zeros(sim.env.action_size))
-    worst = max(worst, abs(float(out["seat_pitch"]) - 0.35))
-  assert worst < np.radians(5.0), np.degrees(worst)
