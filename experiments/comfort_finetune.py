@@ -34,7 +34,7 @@ def rows(workdir: pathlib.Path, every: int, since: int):
     if r["env_steps"] >= next_at:
       out.append(r)
       next_at = r["env_steps"] + every
-  if found and found[-1] is not out[-1]:
+  if found and (not out or found[-1] is not out[-1]):
     out.append(found[-1])
   return out
 

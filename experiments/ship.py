@@ -160,7 +160,7 @@ def comfort_targets(full: dict) -> str:
   tilt = full["seat_pitch_from_set_flight_peak_deg"]
 
   def verdict(stat, target):
-    return "met" if stat and stat["max"] < target else "not met"
+    return "met" if stat["max"] < target else "not met"
 
   return (
       f"Passenger comfort at full difficulty against issue 18's targets:"

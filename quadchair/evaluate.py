@@ -40,6 +40,10 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 G = 9.81
 FLIGHT_TOLERANCE = 0.01  # m: ground this close to a level is on that level
+# Row entries of `Worker._seat_set_tilt`.
+SET_TILT_KEYS = tuple(
+    f"seat_pitch_from_set_{part}{stat}_deg"
+    for part in ("", "flight_") for stat in ("peak", "rms")) + ("flight_s",)
 
 
 class EvalError(ValueError):
@@ -295,7 +299,7 @@ class Worker:
     }
 
   def _levels(self):
-    """(start, goal) surface heights (m) of this episode's staircase."""
+    """(start, goal) surface heights (m) of this episode and its riser (m)."""
     sim = self.sim
     built, riser = sim.env.built, float(sim.info["riser"])
     start = sim.data.qpos[:2]
@@ -442,13 +446,7 @@ def summarize(rows, scenario: Scenario, meta: dict) -> dict:
       "distance_made_good_m": stat("distance_made_good_m"),
       "seat_pitch_peak_deg": stat("seat_pitch_peak_deg"),
       "seat_pitch_rms_deg": stat("seat_pitch_rms_deg"),
-      "seat_pitch_from_set_peak_deg": stat("seat_pitch_from_set_peak_deg"),
-      "seat_pitch_from_set_rms_deg": stat("seat_pitch_from_set_rms_deg"),
-      "seat_pitch_from_set_flight_peak_deg": stat(
-          "seat_pitch_from_set_flight_peak_deg"),
-      "seat_pitch_from_set_flight_rms_deg": stat(
-          "seat_pitch_from_set_flight_rms_deg"),
-      "flight_s": stat("flight_s"),
+      **{k: stat(k) for k in SET_TILT_KEYS},
       "seat_roll_peak_deg": stat("seat_roll_peak_deg"),
       "seat_roll_rms_deg": stat("seat_roll_rms_deg"),
       "passenger_acc_z_rms": stat("passenger_acc_z_rms"),

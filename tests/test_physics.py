@@ -208,4 +208,3 @@ def test_a_batch_that_cannot_fit_gets_one_line(tmp_path, capsys):
   assert rc == 2 and "needs about" in err and "use at most" in err
   assert len(err.strip().splitlines()) == 1
   assert not list((tmp_path / "w").glob("checkpoints/*"))
-

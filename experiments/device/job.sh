@@ -35,7 +35,10 @@ if [[ "${DEVICE_JOB_CPU:-0}" != 1 ]]; then
   nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader \
     > "$out/gpu.txt" 2>&1
 fi
-export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_MEM_FRACTION
+read -r -a tasks <<< "${TASKS:-ascent descent}"
+# The GPU's memory, shared by the runs side by side.
+export PYTHONUNBUFFERED=1
+export XLA_PYTHON_CLIENT_MEM_FRACTION=$(awk "BEGIN{print 0.9 / ${#tasks[@]}}")
 export JAX_COMPILATION_CACHE_DIR="$runs/jaxcache"
 mkdir -p "$runs"
 [[ -f "$carry/jaxcache.tgz" ]] && tar -xzf "$carry/jaxcache.tgz" -C "$runs"
@@ -48,9 +51,6 @@ print("devices", jax.devices(), "jax", jax.__version__, "mujoco",
 PY
 log "imports ok"
 
-read -r -a tasks <<< "${TASKS:-ascent descent}"
-# The GPU's memory, shared by the runs side by side.
-XLA_PYTHON_CLIENT_MEM_FRACTION=$(awk "BEGIN{print 0.9 / ${#tasks[@]}}")
 unpack() {  # unpack NAME TGZ: the pack's one top folder becomes runs/NAME
   local tmp; tmp=$(mktemp -d "$runs/unpack.XXXX")
   tar -xzf "$2" -C "$tmp" && rm -rf "$runs/$1" && mv "$tmp"/* "$runs/$1"
