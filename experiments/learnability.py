@@ -393,7 +393,8 @@ def static_pose(probe: Probe, riser, pitch_deg):
   q = q.astype(float)
   q[3:7] = pitched_quat(start.yaw, pitch)
   q[env.ids.chair_qpos] = np.asarray(
-      chair.targets(cfg.chair, pitch, cfg.task == "descent"))
+      chair.targets(cfg.chair, pitch, pitch, cfg.task == "descent",
+                    np.clip(pitch, 0.0, cfg.chair.arm_max)))
 
   def at(x):
     xy = np.array([x, start.y], np.float32)

@@ -76,7 +76,8 @@ def pieces(e: env_lib.StairEnv):
     del ctrl
     d = s.pipeline_state
     def once(info, _):
-      ctrl, upd = e.control(info, d.xpos[trunk], d.xmat[trunk], a)
+      ctrl, upd = e.control(info, d.xpos[trunk], d.xmat[trunk], a,
+                            d.qpos[e.ids.chair_qpos[0]])
       return {**info, **upd}, ctrl
     return jax.lax.scan(once, s.info, None, length=n_tg)
 
@@ -160,7 +161,8 @@ def build(physics_model: str, batch: int, warmup: int):
   trunk = e.ids.trunk
   ctrl = jax.vmap(lambda s: e.control(
       s.info, s.pipeline_state.xpos[trunk], s.pipeline_state.xmat[trunk],
-      jp.zeros(e.action_size))[0])(state)
+      jp.zeros(e.action_size),
+      s.pipeline_state.qpos[e.ids.chair_qpos[0]])[0])(state)
   return e, state, action, ctrl
 
 

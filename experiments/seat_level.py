@@ -1,15 +1,19 @@
 """How level the chair keeps the passenger with a trained policy (issue 18).
 
   python experiments/seat_level.py sweep --tau 0.2 0.1 0.05 0.02 \
-      [--episodes 20] [--workers 2] [--policy ascent=models/policies/ascent]
+      [--tilt-leveling] [--episodes 20] [--workers 2] \
+      [--policy ascent=models/policies/ascent]
   python experiments/seat_level.py table REPORT.json ...
-  python experiments/seat_level.py trace --task ascent [--tau 0.05] [--seed 0]
+  python experiments/seat_level.py trace --task ascent [--tau 0.05] \
+      [--tilt-leveling] [--seed 0]
 
 The seat's pitch is set by the chair's levelling rule (quadchair/chair.py):
 the arm follows the trunk's nose-up pitch through a first-order low-pass
-of time constant `chair.pitch_filter_tau`. The policy does not command the
-seat, so how far it leaves its set posture (the recline) on the flight is
-a property of that filter and of how the policy rocks the trunk.
+of time constant `chair.pitch_filter_tau`; with `--tilt-leveling`
+(`chair.tilt_leveling`) the seat-tilt joint takes the pitch the arm leaves.
+The policy does not command the seat, so how far it leaves its set posture
+(the recline) on the flight is a property of that rule and of how the
+policy rocks the trunk.
 
 `sweep` evaluates each policy at full difficulty (quadchair.evaluate, C
 MuJoCo, deterministic actions, seeds 0..N-1) once per filter constant, the
@@ -39,26 +43,32 @@ from quadchair import evaluate  # pylint: disable=wrong-import-position
 from quadchair import sensors  # pylint: disable=wrong-import-position
 
 HEADER = (
-    "| report | task | chair.pitch_filter_tau s | episodes | success (95 % CI)"
+    "| report | task | chair rule: pitch filter s, tilt | episodes |"
+    " success (95 % CI)"
     " | seat pitch from set posture, peak / r.m.s. deg | the same on the"
     " flight deg | seat pitch from level, peak deg | seat a_w z m/s^2 |"
     " seat a_v m/s^2 | time to goal s |"
 )
 
 
-def sweep(policies: dict, taus, episodes: int, workers: int,
+def chair_extra(tau: float | None, tilt: bool) -> tuple:
+  """Scenario overrides of the chair rule (none: as trained)."""
+  extra = () if tau is None else (("chair.pitch_filter_tau", repr(tau)),)
+  return extra + ((("chair.tilt_leveling", "True"),) if tilt else ())
+
+
+def sweep(policies: dict, taus, tilt: bool, episodes: int, workers: int,
           out: pathlib.Path) -> list[pathlib.Path]:
   """One evaluator report per (task, tau); returns their paths."""
   paths = []
   for task, policy in policies.items():
     for tau in taus:
-      scenario = evaluate.Scenario(
-          task, extra=(("chair.pitch_filter_tau", repr(float(tau))),))
+      scenario = evaluate.Scenario(task, extra=chair_extra(float(tau), tilt))
       rows, meta = evaluate.run_episodes(policy, scenario, episodes, workers,
                                          0, progress=False)
       report = evaluate.summarize(rows, scenario, meta)
       report["policy"] = str(policy)
-      path = out / f"{task}_tau{tau:g}.json"
+      path = out / f"{task}_tau{tau:g}{'_tilt' if tilt else ''}.json"
       path.parent.mkdir(parents=True, exist_ok=True)
       path.write_text(evaluate.to_json(report))
       print(row(path, report), flush=True)
@@ -66,11 +76,12 @@ def sweep(policies: dict, taus, episodes: int, workers: int,
   return paths
 
 
-def _tau(report: dict) -> str:
-  for key, value in report["scenario"].get("extra") or ():
-    if key == "chair.pitch_filter_tau":
-      return f"{float(value):g}"
-  return "trained (0.2)"
+def _chair_rule(report: dict) -> str:
+  extra = dict(report["scenario"].get("extra") or ())
+  tau = extra.get("chair.pitch_filter_tau")
+  tilt = extra.get("chair.tilt_leveling") == "True"
+  return (f"{float(tau):g}" if tau else "trained (0.2)") + (
+      ", tilt" if tilt else "")
 
 
 def row(path: pathlib.Path, report: dict) -> str:
@@ -82,7 +93,7 @@ def row(path: pathlib.Path, report: dict) -> str:
 
   lo, hi = report["success_ci95"]
   return (
-      f"| {path.name} | {report['scenario']['task']} | {_tau(report)} |"
+      f"| {path.name} | {report['scenario']['task']} | {_chair_rule(report)} |"
       f" {report['episodes']} | {report['success_rate']:.3f}"
       f" ({lo:.3f}-{hi:.3f}) |"
       f" {mean('seat_pitch_from_set_peak_deg', '{:.1f}')} /"
@@ -107,12 +118,13 @@ def table(paths) -> str:
   return "\n".join(lines)
 
 
-def trace(policy, task: str, tau: float | None, seed: int, top: int = 8):
+def trace(policy, task: str, tau: float | None, tilt: bool, seed: int,
+          top: int = 8):
   """The `top` decisions furthest from the set posture, one line each."""
   import numpy as np  # pylint: disable=import-outside-toplevel
 
-  extra = () if tau is None else (("chair.pitch_filter_tau", repr(tau)),)
-  worker = evaluate.Worker(policy, evaluate.Scenario(task, extra=extra))
+  worker = evaluate.Worker(policy,
+                           evaluate.Scenario(task, extra=chair_extra(tau, tilt)))
   sim = worker.sim
   m, d = sim.model, sim.data
   arm_q, tilt_q = (m.joint(n).qposadr[0]
@@ -131,7 +143,8 @@ def trace(policy, task: str, tau: float | None, seed: int, top: int = 8):
       break
   a = np.array(rows)
   dt = sim.env.config.ctrl_dt
-  lines = [f"{task} seed {seed}, tau {tau or 'trained'}: largest seat pitch"
+  lines = [f"{task} seed {seed}, tau {tau or 'trained'}"
+           f"{', tilt levelling' if tilt else ''}: largest seat pitch"
            " from the set posture (deg; arm force N m, trunk x m)"]
   for i in sorted(np.argsort(-np.abs(a[:, 6]))[:top]):
     x, trunk, target, arm, force, tilt, dev = a[i]
@@ -162,6 +175,8 @@ def main(argv=None) -> int:
   sub = p.add_subparsers(dest="cmd", required=True)
   s = sub.add_parser("sweep", help="evaluate per pitch filter constant")
   s.add_argument("--tau", type=float, nargs="+", required=True)
+  s.add_argument("--tilt-leveling", action="store_true",
+                 help="the seat tilt takes the pitch the arm leaves")
   s.add_argument("--episodes", type=int, default=20)
   s.add_argument("--workers", type=int, default=1)
   s.add_argument("--policy", action="append", default=None,
@@ -172,12 +187,13 @@ def main(argv=None) -> int:
   r = sub.add_parser("trace", help="one episode's largest departures")
   r.add_argument("--task", choices=("ascent", "descent"), required=True)
   r.add_argument("--tau", type=float, default=None)
+  r.add_argument("--tilt-leveling", action="store_true")
   r.add_argument("--seed", type=int, default=0)
   r.add_argument("--policy", type=pathlib.Path, default=None)
   args = p.parse_args(argv)
   if args.cmd == "trace":
     policy = args.policy or ROOT / "models/policies" / args.task
-    print(trace(policy, args.task, args.tau, args.seed))
+    print(trace(policy, args.task, args.tau, args.tilt_leveling, args.seed))
     return 0
   if args.cmd == "table":
     print(table(args.reports))
@@ -186,8 +202,8 @@ def main(argv=None) -> int:
     raise SystemExit("--tau: filter time constants must be > 0 s")
   specs = args.policy or [f"{t}=models/policies/{t}"
                           for t in ("ascent", "descent")]
-  paths = sweep(_policies(specs), args.tau, args.episodes, args.workers,
-                args.out)
+  paths = sweep(_policies(specs), args.tau, args.tilt_leveling, args.episodes,
+                args.workers, args.out)
   print(table(paths))
   return 0
 

@@ -411,7 +411,8 @@ def walk_states(env, model, layout, level, seed, std, seconds, probe):
     for _ in range(ctl.n_tg):
       ctrl, updates = ctl.control(
           info, np.float32(d.xpos[ids.trunk]),
-          np.float32(d.xmat[ids.trunk]).reshape(3, 3), action)
+          np.float32(d.xmat[ids.trunk]).reshape(3, 3), action,
+          np.float32(d.qpos[ids.chair_qpos[0]]))
       ctrl = np.asarray(ctrl)
       d.ctrl[:] = ctrl if layout is None else layout.to_variant_ctrl(ctrl)
       for _ in range(ctl.n_sub):

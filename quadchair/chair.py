@@ -5,8 +5,19 @@ stays level (the arm reaches 45 deg). Descent: the robot walks backwards, so
 the seat is turned 180 deg to face the travel direction; the arm levels the
 seat the same way and the slider moves the passenger towards the uphill end
 as the pitch grows, (1 - pitch / 45 deg) x 0.325 m (the reference's rule).
-The trunk pitch is low-pass filtered first so the seat does not follow the
-gait's step-by-step rocking.
+The trunk pitch is low-pass filtered first so the arm, which carries the
+passenger's whole weight through its 0.4 m lever, does not follow the gait's
+step-by-step rocking.
+
+`tilt_leveling` (ours, issue 18) gives the seat-tilt joint the pitch the arm
+leaves: the unfiltered pitch less the arm's measured angle, so the filter's
+lag, the arm servo's lag under the passenger's load (up to 4.5 deg), the
+rocking and a nose-down trunk (which the arm, 0..45 deg, cannot follow) tilt
+the seat instead (experiments/seat_level.md: 3-4 deg peak on the flight,
+against 9-10 with the arm alone). Seat nose-up pitch in its own frame is s (pitch - arm) -
+tilt, s = +1 facing forwards and -1 turned for descent (checked in C MuJoCo by
+tests/test_chair.py), so the tilt target is s (pitch - arm) - recline,
+clipped to the joint's 0..45 deg back.
 
 While walking the seat may also recline (`recline`, the seat-tilt joint
 tilting it back): that lifts the footrest and the passenger's feet, which
@@ -27,6 +38,7 @@ def default_config() -> ml_collections.ConfigDict:
   c.arm_max = 0.7854  # rad, the arm's range
   c.pitch_filter_tau = 0.2  # s, low-pass on the trunk pitch
   c.recline = 0.0  # rad, seat tilted back while walking (joint range 45 deg)
+  c.tilt_leveling = False  # the seat tilt takes the pitch the arm leaves
   return c
 
 
@@ -43,14 +55,23 @@ def filter_pitch(c, filtered, pitch, dt):
   return filtered + alpha * (pitch - filtered)
 
 
-def targets(c, pitch_up, descent: bool):
-  """(8,) chair joint targets (CHAIR_JOINTS order) for a filtered pitch."""
+TILT_MAX = 0.7854  # rad, the seat-tilt joint's range back from level
+
+
+def targets(c, pitch_filtered, pitch, descent: bool, arm_angle):
+  """(8,) chair joint targets (CHAIR_JOINTS order) for the trunk's nose-up
+  pitch, low-passed (`filter_pitch`) and as measured, and the arm's measured
+  angle (rad)."""
   base = jp.asarray(posture.CHAIR_DESCENT if descent else posture.CHAIR_ASCENT)
   base = base.at[3].set(-c.recline)  # chair_seat_tilt: negative tilts back
   if not c.leveling:
     return base
-  arm = jp.clip(pitch_up, 0.0, c.arm_max)
+  arm = jp.clip(pitch_filtered, 0.0, c.arm_max)
   out = base.at[0].set(arm)
   if descent:
     out = out.at[1].set((1.0 - arm / c.arm_max) * posture.SLIDER_RIDE)
+  if c.tilt_leveling:
+    facing = -1.0 if descent else 1.0
+    tilt = facing * (pitch - arm_angle) - c.recline
+    out = out.at[3].set(jp.clip(tilt, -TILT_MAX, 0.0))
   return out

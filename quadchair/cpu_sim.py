@@ -75,6 +75,7 @@ class Controller:
       ctrl, updates = self.control(
           info, np.float32(data.xpos[trunk]),
           np.float32(data.xmat[trunk]).reshape(3, 3), action,
+          np.float32(data.qpos[ids.chair_qpos[0]]),
       )
       data.ctrl[:] = np.asarray(ctrl)
       for _ in range(self.n_sub):

@@ -304,7 +304,8 @@ class StairEnv:
     def tg_update(carry, i):
       data, info, fell = carry
       ctrl, updates = self.control(
-          info, data.xpos[trunk], data.xmat[trunk], action
+          info, data.xpos[trunk], data.xmat[trunk], action,
+          data.qpos[self.ids.chair_qpos[0]]
       )
       data = self.physics.step(data, ctrl, info["mass"], self._n_substeps,
                                sense=i == last)
@@ -396,8 +397,9 @@ class StairEnv:
         f.direction, f.origin, f.resolution, info["goal_index"], xy
     )
 
-  def control(self, info, pos, rot, action):
-    """Actuator targets for `action` given the trunk pose (world).
+  def control(self, info, pos, rot, action, arm_angle):
+    """Actuator targets for `action` given the trunk pose (world) and the
+    chair arm's measured angle (rad).
 
     Returns the (nu,) ctrl vector and the info entries the step updates.
     """
@@ -427,7 +429,7 @@ class StairEnv:
     ctrl = ctrl.at[ids.leg_act[:, 3]].set(q[:, 2])
     ctrl = ctrl.at[ids.wheel_act].set(0.0)
     ctrl = ctrl.at[ids.chair_act].set(
-        chair.targets(c.chair, pitch_f, self._descent)
+        chair.targets(c.chair, pitch_f, pitch, self._descent, arm_angle)
     )
     updates = {
         "phase": gs.new_phase,

@@ -74,17 +74,19 @@ def held_joints(chair_cfg, descent: bool,
   """Joints walking holds still and the value (rad or m) it holds each at.
 
   A chair joint is held if the chair rule's target for it is constant
-  (`chair.targets` is affine in the clipped trunk pitch, so equal targets at
-  both ends of the arm's range are constant) and the episode `start`s it
-  there: a seat that starts level and reclines is not still. KEEP joints
-  are never held.
+  (`chair.targets` is piecewise affine in the filtered and the measured
+  trunk pitch, with its breaks inside the corners sampled here) and the
+  episode `start`s it there: a seat that starts level and reclines is not
+  still. KEEP joints are never held.
   """
-  low = np.asarray(chair.targets(chair_cfg, 0.0, descent), float)
-  high = np.asarray(chair.targets(chair_cfg, chair_cfg.arm_max, descent),
-                    float)
+  pitches = (-1.0, 0.0, chair_cfg.arm_max, 1.0)  # rad
+  corners = np.stack([
+      np.asarray(chair.targets(chair_cfg, f, p, descent, f), float)
+      for f in pitches for p in pitches
+  ])
   held = {}
-  for name, a, b in zip(constants.CHAIR_JOINTS, low, high):
-    if (name not in KEEP and a == b
+  for name, a, column in zip(constants.CHAIR_JOINTS, corners[0], corners.T):
+    if (name not in KEEP and np.all(column == a)
         and abs(start[name] - a) <= START_TOLERANCE):
       held[name] = float(a)
   return held

@@ -60,6 +60,8 @@ def test_held_joints_follow_the_chair_rule_and_the_start():
   reclined = {**start, "chair_seat_tilt": -0.2}
   assert variant.held_joints(cc, True, reclined)["chair_seat_tilt"] == (
       pytest.approx(-0.2))
+  cc.tilt_leveling = True  # the tilt follows the trunk pitch: simulated
+  assert "chair_seat_tilt" not in variant.held_joints(cc, True, reclined)
 
 
 def test_a_changed_mjcf_changes_both_models(tmp_path):
@@ -143,7 +145,8 @@ def test_a_policy_action_sets_the_same_pd_targets():
                               minval=-1.0, maxval=1.0)
   data = state.pipeline_state
   ctrl, _ = env.control(state.info, data.xpos[env.ids.trunk],
-                        data.xmat[env.ids.trunk], action)
+                        data.xmat[env.ids.trunk], action,
+                        data.qpos[env.ids.chair_qpos[0]])
   ctrl = np.asarray(ctrl)
   sim_ctrl = layout.to_variant_ctrl(ctrl)
   for i in range(model.nu):
