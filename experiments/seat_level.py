@@ -123,8 +123,8 @@ def trace(policy, task: str, tau: float | None, tilt: bool, seed: int,
   """The `top` decisions furthest from the set posture, one line each."""
   import numpy as np  # pylint: disable=import-outside-toplevel
 
-  worker = evaluate.Worker(policy,
-                           evaluate.Scenario(task, extra=chair_extra(tau, tilt)))
+  scenario = evaluate.Scenario(task, extra=chair_extra(tau, tilt))
+  worker = evaluate.Worker(policy, scenario)
   sim = worker.sim
   m, d = sim.model, sim.data
   arm_q, tilt_q = (m.joint(n).qposadr[0]

@@ -2,7 +2,8 @@
 
   python experiments/ship.py --run ascent=runs/cpu_ascent \
       --run descent=runs/cpu_descent --episodes 200 --cell-episodes 50 \
-      --workers 2 [--mjx-episodes 16] [--machine "2-core CPU, C MuJoCo"]
+      --workers 2 [--mjx-episodes 16] [--machine "2-core CPU, C MuJoCo"] \
+      [--eval-override chair.tilt_leveling=True]
 
 For each TASK=WORKDIR: exports the workdir's latest checkpoint to
 models/policies/TASK (replacing an older export), evaluates it with
@@ -13,6 +14,12 @@ then per riser (flat, 4, 8, 10, 12, 14, 16 cm) and per passenger (10,
 (models/policies/TASK/README.md) and experiments/results.md from the
 evaluator's reports (also kept as JSON next to them). No number in either
 file is typed by hand: rerun this script to refresh them.
+
+`--eval-override KEY=VALUE` (env keys, as the evaluator's
+--config.env.KEY=VALUE) sets what the policy does not command, such as the
+chair's controller, in every evaluation; the card names each one, and
+eval.json keeps them, so the CI replay (tests/test_shipped_policies.py)
+evaluates the same system.
 """
 
 import argparse
@@ -73,15 +80,23 @@ def _training(workdir: pathlib.Path) -> dict:
   }
 
 
-def _evaluate(policy, task, episodes, workers, **overrides):
+def _evaluate(policy, task, episodes, workers, extra=(), **overrides):
   """(report, rows) of `episodes` seeded episodes (seeds 0..N-1); the
   report also lists each seed's success."""
-  scenario = evaluate.Scenario(task=task, **overrides)
+  scenario = evaluate.Scenario(task=task, extra=extra, **overrides)
   rows, meta = evaluate.run_episodes(policy, scenario, episodes, workers,
                                      seed=0, progress=False)
   report = evaluate.summarize(rows, scenario, meta)
   report["successes"] = [bool(r["success"]) for r in rows]
   return report, rows
+
+
+def _override(text: str) -> tuple[str, str]:
+  key, sep, value = text.partition("=")
+  if not sep or not key:
+    raise argparse.ArgumentTypeError(
+        f"{text!r}: give KEY=VALUE, e.g. chair.tilt_leveling=True")
+  return key, value
 
 
 def ci_cell(risers) -> dict | None:
@@ -178,20 +193,23 @@ def ship(task, workdir, args) -> str:
   shutil.copyfile(pathlib.Path(workdir) / "metrics.jsonl",
                   out / "metrics.jsonl")
   train = _training(pathlib.Path(workdir))
-  full, rows = _evaluate(out, task, args.episodes, args.workers)
+  extra = args.eval_override
+  full, rows = _evaluate(out, task, args.episodes, args.workers, extra)
   risers = [(r, _evaluate(out, task, args.cell_episodes, args.workers,
-                          riser=r)[0]) for r in RISERS]
+                          extra, riser=r)[0]) for r in RISERS]
   masses = [(m, _evaluate(out, task, args.cell_episodes, args.workers,
-                          mass=m)[0]) for m in MASSES]
+                          extra, mass=m)[0]) for m in MASSES]
   gap = None
   if args.mjx_episodes:  # the same seeds' episodes in MJX
     n = min(args.mjx_episodes, len(rows))
-    mjx = evaluate.mjx_outcomes(out, evaluate.Scenario(task=task),
+    mjx = evaluate.mjx_outcomes(out, evaluate.Scenario(task=task,
+                                                       extra=extra),
                                 list(range(n)))
     cpu = np.array([r["success"] for r in rows[:n]])
     gap = evaluate.sampling_gap(cpu, mjx)
   reports = {"full": full, "risers": dict(risers), "masses": dict(masses),
-             "mjx_gap": gap, "training": train, "ci": ci_cell(risers)}
+             "mjx_gap": gap, "training": train, "ci": ci_cell(risers),
+             "eval_override": [list(kv) for kv in extra]}
   (out / "eval.json").write_text(json.dumps(reports, indent=1,
                                             default=float))
   cfg = meta["config"]
@@ -208,7 +226,10 @@ def ship(task, workdir, args) -> str:
       " meta.json.",
       "",
       "Evaluated in C MuJoCo (`quadchair.evaluate`, deterministic actions,"
-      " seeds 0..N-1) at full difficulty and per riser and passenger:",
+      " seeds 0..N-1) at full difficulty and per riser and passenger"
+      + (", with " + ", ".join(f"`env.{k}={v}`" for k, v in extra)
+         + " (set for evaluation: the policy was trained without it)"
+         if extra else "") + ":",
       "",
       HEADER,
       _row("full difficulty", full),
@@ -241,10 +262,15 @@ def main():
   p.add_argument("--workers", type=int, default=2)
   p.add_argument("--mjx-episodes", type=int, default=0)
   p.add_argument("--machine", default="a 2-core CPU (C MuJoCo backend)")
+  p.add_argument("--eval-override", action="append", default=[],
+                 type=_override, metavar="KEY=VALUE",
+                 help="env setting for every evaluation, e.g."
+                 " chair.tilt_leveling=True")
   p.add_argument("--curve", action="append", default=[],
                  help="LABEL=WORKDIR: another run's training curve for"
                  " results.md (e.g. an earlier GPU run)")
   args = p.parse_args()
+  args.eval_override = tuple(args.eval_override)
   cards = []
   for item in args.run:
     task, workdir = item.split("=", 1)

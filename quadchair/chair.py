@@ -14,10 +14,10 @@ leaves: the unfiltered pitch less the arm's measured angle, so the filter's
 lag, the arm servo's lag under the passenger's load (up to 4.5 deg), the
 rocking and a nose-down trunk (which the arm, 0..45 deg, cannot follow) tilt
 the seat instead (experiments/seat_level.md: 3-4 deg peak on the flight,
-against 9-10 with the arm alone). Seat nose-up pitch in its own frame is s (pitch - arm) -
-tilt, s = +1 facing forwards and -1 turned for descent (checked in C MuJoCo by
-tests/test_chair.py), so the tilt target is s (pitch - arm) - recline,
-clipped to the joint's 0..45 deg back.
+against 9-10 with the arm alone). The seat's nose-up pitch in its own frame
+is s (pitch - arm) - tilt, s = +1 facing forwards and -1 turned for descent
+(checked in C MuJoCo by tests/test_chair.py), so the tilt target is
+s (pitch - arm) - recline, clipped to the joint's 0..45 deg back.
 
 While walking the seat may also recline (`recline`, the seat-tilt joint
 tilting it back): that lifts the footrest and the passenger's feet, which
@@ -31,6 +31,8 @@ import ml_collections
 
 from quadchair import posture
 
+TILT_MAX = 0.7854  # rad, the seat-tilt joint's range back from level
+
 
 def default_config() -> ml_collections.ConfigDict:
   c = ml_collections.ConfigDict()
@@ -43,7 +45,7 @@ def default_config() -> ml_collections.ConfigDict:
 
 
 def check(c) -> None:
-  if not 0.0 <= c.recline <= 0.7854:
+  if not 0.0 <= c.recline <= TILT_MAX:
     raise ValueError(
         f"chair.recline={c.recline} rad: the seat tilts back 0 .. 0.785 rad"
     )
@@ -53,9 +55,6 @@ def filter_pitch(c, filtered, pitch, dt):
   """One step of the first-order low-pass on the nose-up pitch (rad)."""
   alpha = min(dt / max(c.pitch_filter_tau, 1e-6), 1.0)
   return filtered + alpha * (pitch - filtered)
-
-
-TILT_MAX = 0.7854  # rad, the seat-tilt joint's range back from level
 
 
 def targets(c, pitch_filtered, pitch, descent: bool, arm_angle):

@@ -81,7 +81,8 @@ def held_joints(chair_cfg, descent: bool,
   """
   pitches = (-1.0, 0.0, chair_cfg.arm_max, 1.0)  # rad
   corners = np.stack([
-      np.asarray(chair.targets(chair_cfg, f, p, descent, f), float)
+      np.asarray(chair.targets(chair_cfg, f, p, descent,
+                               np.clip(f, 0.0, chair_cfg.arm_max)), float)
       for f in pitches for p in pitches
   ])
   held = {}

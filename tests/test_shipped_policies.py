@@ -30,7 +30,8 @@ def test_shipped_policy_reaches_the_goal(task):
   card = json.loads((path / "eval.json").read_text())
   cell = card["ci"]
   assert cell is not None, f"{task}: the card shows no riser it climbs"
-  scenario = evaluate.Scenario(task=task, riser=cell["riser"])
+  extra = tuple(tuple(kv) for kv in card.get("eval_override", []))
+  scenario = evaluate.Scenario(task=task, riser=cell["riser"], extra=extra)
   rows, _ = evaluate.run_episodes(path, scenario, len(cell["seeds"]),
                                   workers=1, seed=cell["seeds"][0],
                                   progress=False)
