@@ -38,11 +38,15 @@ from quadchair import scene  # pylint: disable=wrong-import-position
 from quadchair import stairs  # pylint: disable=wrong-import-position
 
 # Keys that may differ between a checkpoint's config and a resumed run.
+# The chair's controller settings (the policy commands no chair joint, so
+# observation and action stay as they were) may change too: a fine-tune of
+# a policy under a new chair rule.
+CHAIR_RULE = ("env.chair.tilt_leveling", "env.chair.pitch_filter_tau")
 RESUMABLE_CHANGES = ("ppo.num_timesteps", "train.", "env.mujoco_threads",
                      "ppo.batch_size", "ppo.num_minibatches", "cpu.",
-                     "env.reward.scales.", "ppo.entropy_cost")
+                     "env.reward.scales.", "ppo.entropy_cost") + CHAIR_RULE
 # Of those, the ones that change what is learnt: printed on resume.
-PRINTED_CHANGES = ("env.reward.scales.", "ppo.entropy_cost")
+PRINTED_CHANGES = ("env.reward.scales.", "ppo.entropy_cost") + CHAIR_RULE
 # Keys whose change resumes the policy on fresh envs (another backend,
 # another env count: the saved env state does not fit).
 FRESH_ENV_CHANGES = ("env.backend", "ppo.num_envs", "ppo.max_devices")

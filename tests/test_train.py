@@ -369,3 +369,11 @@ def test_resume_accepts_new_fields_and_reward_weights(tmp_path, monkeypatch,
   calmer = config_lib.apply_overrides(cfg, [("ppo.entropy_cost", "0.0042")])
   open_workdir(work, calmer, resume=True)
   assert "resume: ppo.entropy_cost" in capsys.readouterr().out
+  levelled = config_lib.apply_overrides(cfg, [("env.chair.tilt_leveling",
+                                               "True")])
+  open_workdir(work, levelled, resume=True)
+  assert "resume: env.chair.tilt_leveling False -> True" in (
+      capsys.readouterr().out)
+  reclined = config_lib.apply_overrides(cfg, [("env.chair.recline", "0.1")])
+  with pytest.raises(checkpoint.CheckpointError, match="recline"):
+    open_workdir(work, reclined, resume=True)
