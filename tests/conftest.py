@@ -1,5 +1,6 @@
 """Test-wide settings and the tiny training run several test files share."""
 
+import importlib.util
 import json
 import os
 import subprocess
@@ -25,6 +26,17 @@ TINY = [
     "--config.train.tensorboard=false",
 ]
 PER_ITER = 4 * 2 * 8  # env steps per iteration: batch * minibatches * unroll
+
+
+def load_experiment(name: str):
+  """experiments/NAME.py imported as a module (the scripts are no package)."""
+  from quadchair import constants  # pylint: disable=import-outside-toplevel
+
+  path = constants.REPO_ROOT / "experiments" / f"{name}.py"
+  spec = importlib.util.spec_from_file_location(name, path)
+  module = importlib.util.module_from_spec(spec)
+  spec.loader.exec_module(module)
+  return module
 
 
 @pytest.fixture(scope="session")

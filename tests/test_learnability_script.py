@@ -6,25 +6,14 @@ and budget model respond the way the physics and the curriculum rule must,
 and that its rollout records are consistent and repeatable.
 """
 
-import importlib.util
-
+from conftest import load_experiment
 import numpy as np
 import pytest
 
 from quadchair import config
-from quadchair import constants
 from quadchair import curriculum
 
-
-def _load_script():
-  path = constants.REPO_ROOT / "experiments" / "learnability.py"
-  spec = importlib.util.spec_from_file_location("learnability", path)
-  module = importlib.util.module_from_spec(spec)
-  spec.loader.exec_module(module)
-  return module
-
-
-learn = _load_script()
+learn = load_experiment("learnability")
 
 
 @pytest.fixture(scope="module")

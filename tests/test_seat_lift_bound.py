@@ -1,24 +1,13 @@
 """experiments/seat_lift_bound.py's ideal lift is the filter it says."""
 
-import importlib.util
 import math
 
+from conftest import load_experiment
 import numpy as np
 import pytest
 from scipy import signal
 
-from quadchair import constants
-
-
-def _load_script():
-  path = constants.REPO_ROOT / "experiments" / "seat_lift_bound.py"
-  spec = importlib.util.spec_from_file_location("seat_lift_bound", path)
-  module = importlib.util.module_from_spec(spec)
-  spec.loader.exec_module(module)
-  return module
-
-
-bound = _load_script()
+bound = load_experiment("seat_lift_bound")
 FS = 200.0  # Hz, the physics rate the evaluator records at
 
 
