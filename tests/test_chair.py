@@ -58,7 +58,7 @@ def test_tilt_levelling_holds_the_seat_at_its_recline(model, descent,
       c.recline + facing * (pitch - arm), abs=1e-5)
 
 
-def test_tilt_levelling_stops_at_the_joints_range(model):
+def test_tilt_levelling_stops_at_the_joints_range():
   c = chair.default_config()
   c.recline = 0.35
   c.tilt_leveling = True
