@@ -336,7 +336,7 @@ def test_foot_residuals_are_low_passed(env, fns):
   alpha = 1.0 - math.exp(-c.tg_dt / c.residual_filter_s)
   full = c.gait.residual_scale
   for k in range(1, 4):
-    _, updates = control(info, jp.zeros(3), jp.eye(3), action)
+    _, updates = control(info, jp.zeros(3), jp.eye(3), action, 0.0)
     info = {**info, **updates, "tg_step": info["tg_step"] + 1}
     np.testing.assert_allclose(np.asarray(info["residuals"]),
                                full * (1.0 - (1.0 - alpha) ** k), rtol=1e-5)
@@ -344,7 +344,8 @@ def test_foot_residuals_are_low_passed(env, fns):
   c0.residual_filter_s = 0.0
   unfiltered = env_lib.StairEnv(c0)
   _, updates = jax.jit(unfiltered.control)(
-      {**info, "residuals": jp.zeros((4, 3))}, jp.zeros(3), jp.eye(3), action)
+      {**info, "residuals": jp.zeros((4, 3))}, jp.zeros(3), jp.eye(3), action,
+      0.0)
   np.testing.assert_allclose(np.asarray(updates["residuals"]), full)
 
 
