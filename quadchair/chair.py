@@ -24,12 +24,16 @@ tilting it back): that lifts the footrest and the passenger's feet, which
 sit 0.25 m above the ground 0.35 m ahead of the front toes, over the treads
 of the first steps, before the trunk has pitched with the flight
 (experiments/learnability.md); 0 keeps the paper's level seat.
+
+`suspension` (ours, issue 18) puts the seat on a soft, levelled spring
+(`quadchair.suspension`).
 """
 
 import jax.numpy as jp
 import ml_collections
 
 from quadchair import posture
+from quadchair import suspension
 
 TILT_MAX = 0.7854  # rad, the seat-tilt joint's range back from level
 
@@ -41,6 +45,7 @@ def default_config() -> ml_collections.ConfigDict:
   c.pitch_filter_tau = 0.2  # s, low-pass on the trunk pitch
   c.recline = 0.0  # rad, seat tilted back while walking (joint range 45 deg)
   c.tilt_leveling = False  # the seat tilt takes the pitch the arm leaves
+  c.suspension = suspension.default_config()  # the seat's spring
   return c
 
 
@@ -49,6 +54,7 @@ def check(c) -> None:
     raise ValueError(
         f"chair.recline={c.recline} rad: the seat tilts back 0 .. 0.785 rad"
     )
+  suspension.check(c.suspension)
 
 
 def filter_pitch(c, filtered, pitch, dt):

@@ -6,7 +6,8 @@ control step holds the policy action for `ctrl_dt`:
 
   navigation direction at the trunk -> Twist (forward, left)
   PMTG: TG phase + frequency offsets, TG blend + foot residuals -> targets
-  leg IK -> joint targets; chair levelling rule -> chair targets
+  leg IK -> joint targets; chair levelling rule -> chair targets (and the
+  seat suspension's levelling force, where it is on)
   mjx.step x (ctrl_dt / sim_dt) under lax.scan
   Readings (LiDAR rays, IMU, toe forces, joints) -> observation, reward,
   termination; curriculum update and automatic reset on episode end.
@@ -46,6 +47,7 @@ from quadchair import rewards
 from quadchair import scene
 from quadchair import sensors
 from quadchair import stairs
+from quadchair import suspension
 from quadchair import touch
 from quadchair import variant
 
@@ -164,9 +166,13 @@ class StairEnv:
                           max_riser=max(spec.max_riser, c.curriculum.kick_max))
     # The C MuJoCo model of this scene (the evaluator, trip and renderer
     # use it); the physics backend loads its own variant of the same MJCF.
-    self.mj_model, self.built = scene.load(spec, c.task, sensors="mjcf+toe")
+    self.mj_model, self.built = scene.load(spec, c.task, sensors="mjcf+toe",
+                                           suspension=c.chair.suspension)
     self.mj_model.opt.timestep = c.sim_dt
     self.ids = scene.Ids.resolve(self.mj_model, self.built)
+    # kg the seat suspension carries besides the passenger.
+    self._sprung_structure = suspension.structure_mass(
+        self.mj_model, self.ids.seat_body, self.ids.passenger)
     self._seat_geom, self._seat_offset, self._seat_up = _seat_in_geom(
         self.mj_model, self.ids)
     self.geometry = kinematics.LegGeometry.from_model(self.mj_model)
@@ -431,6 +437,9 @@ class StairEnv:
     ctrl = ctrl.at[ids.chair_act].set(
         chair.targets(c.chair, pitch_f, pitch, self._descent, arm_angle)
     )
+    if ids.suspension_act >= 0:
+      ctrl = ctrl.at[ids.suspension_act].set(suspension.leveling_force(
+          self._sprung_structure + info["mass"], rot, arm_angle))
     updates = {
         "phase": gs.new_phase,
         "residuals": residuals,
@@ -652,7 +661,8 @@ class StairEnv:
       model, layout = variant.load(spec, c.task, c.chair,
                                    sensors="none" if on_mjx else "toe")
     else:
-      model, _ = scene.load(spec, c.task, sensors="mjcf" if on_mjx else "toe")
+      model, _ = scene.load(spec, c.task, sensors="mjcf" if on_mjx else "toe",
+                            suspension=c.chair.suspension)
     model.opt.timestep = c.sim_dt
     return physics.make(c.backend, model, self.ids, c.lidar, impl=c.impl,
                         nthread=c.mujoco_threads, layout=layout)

@@ -14,6 +14,7 @@ import numpy as np
 
 from quadchair import constants
 from quadchair import stairs
+from quadchair import suspension as suspension_lib
 
 
 class ModelError(ValueError):
@@ -89,11 +90,13 @@ def load(
     task: stairs.Task = "ascent",
     robot_xml: pathlib.Path = constants.ROBOT_XML,
     sensors: str = "mjcf",
+    suspension=None,
 ):
   """Returns (MjModel, StairScene) for a staircase and task.
 
   `sensors` picks one of SENSOR_SETS (MJX accepts only "mjcf": it has no
-  net-force contact sensor).
+  net-force contact sensor). `suspension`, a chair.suspension config, adds
+  the seat suspension where it is enabled (`quadchair.suspension`).
   """
   if task not in ("ascent", "descent"):
     raise ValueError(f"unknown task {task!r}: use 'ascent' or 'descent'")
@@ -103,17 +106,21 @@ def load(
   built = stairs.build(spec)
   name = stair if isinstance(stair, str) else spec.kind
   xml = stairs.to_mjcf(built, name, task, robot_file=robot_xml.name)
-  if sensors == "mjcf":
+  sprung = suspension is not None and suspension.enabled
+  if sensors == "mjcf" and not sprung:
     model = compile_xml(xml, _robot_assets(robot_xml), f"scene {name!r}")
     return model, built
-  head, tail = xml.rsplit("</mujoco>", 1)
-  xml = head + toe_contact_sensors() + "</mujoco>" + tail
+  if sensors != "mjcf":
+    head, tail = xml.rsplit("</mujoco>", 1)
+    xml = head + toe_contact_sensors() + "</mujoco>" + tail
   try:
     mj_spec = mujoco.MjSpec.from_string(xml, _robot_assets(robot_xml))
     if sensors == "toe":
       for s in list(mj_spec.sensors):
         if s.type != mujoco.mjtSensor.mjSENS_CONTACT:
           mj_spec.delete(s)
+    if sprung:
+      suspension_lib.add_to_spec(mj_spec, suspension)
     model = mj_spec.compile()
   except ValueError as e:
     reason = str(e).strip().splitlines()[0] if str(e).strip() else "unknown"
@@ -125,9 +132,11 @@ def load_spec(
     stair="stairs",
     task: stairs.Task = "ascent",
     robot_xml: pathlib.Path = constants.ROBOT_XML,
+    suspension=None,
 ):
   """Returns (MjSpec, StairScene): the editable scene of `load` with the
-  sensors "mjcf+toe", from which `quadchair.variant` derives its model."""
+  sensors "mjcf+toe" (and the seat `suspension` where it is enabled), from
+  which `quadchair.variant` derives its model."""
   if task not in ("ascent", "descent"):
     raise ValueError(f"unknown task {task!r}: use 'ascent' or 'descent'")
   spec = spec_from(stair)
@@ -137,7 +146,10 @@ def load_spec(
   head, tail = xml.rsplit("</mujoco>", 1)
   xml = head + toe_contact_sensors() + "</mujoco>" + tail
   try:
-    return mujoco.MjSpec.from_string(xml, _robot_assets(robot_xml)), built
+    mj_spec = mujoco.MjSpec.from_string(xml, _robot_assets(robot_xml))
+    if suspension is not None and suspension.enabled:
+      suspension_lib.add_to_spec(mj_spec, suspension)
+    return mj_spec, built
   except ValueError as e:
     reason = str(e).strip().splitlines()[0] if str(e).strip() else "unknown"
     raise ModelError(
@@ -163,6 +175,7 @@ class Ids:
   wheel_act: np.ndarray  # (4,)
   chair_act: np.ndarray  # (8,)
   chair_qpos: np.ndarray  # (8,)
+  suspension_act: int  # the seat suspension's levelling force; -1: none
   box_mocap: np.ndarray  # (nbox,) mocap ids of StairScene.solid_boxes
   goal_mocap: int
   body_geoms: np.ndarray  # geoms whose touching the stairs is a failure
@@ -217,6 +230,8 @@ class Ids:
         chair_qpos=np.array(
             [jnt(n).qposadr[0] for n in constants.CHAIR_JOINTS]
         ),
+        suspension_act=mujoco.mj_name2id(
+            model, mujoco.mjtObj.mjOBJ_ACTUATOR, suspension_lib.JOINT),
         box_mocap=np.array([
             model.body_mocapid[body(b.name)] for b in built.solid_boxes
         ]),

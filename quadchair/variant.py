@@ -36,6 +36,7 @@ import numpy as np
 from quadchair import chair
 from quadchair import constants
 from quadchair import scene
+from quadchair import suspension
 
 MODELS = ("full", "training")
 # Not welded although walking sends them constant targets: the thigh-yaw
@@ -77,7 +78,8 @@ def held_joints(chair_cfg, descent: bool,
   (`chair.targets` is piecewise affine in the filtered and the measured
   trunk pitch, with its breaks inside the corners sampled here) and the
   episode `start`s it there: a seat that starts level and reclines is not
-  still. KEEP joints are never held.
+  still. KEEP joints are never held, nor the seat tilt where the seat
+  suspension shares its body (`weld` fixes a body whole).
   """
   pitches = (-1.0, 0.0, chair_cfg.arm_max, 1.0)  # rad
   corners = np.stack([
@@ -90,6 +92,8 @@ def held_joints(chair_cfg, descent: bool,
     if (name not in KEEP and np.all(column == a)
         and abs(start[name] - a) <= START_TOLERANCE):
       held[name] = float(a)
+  if chair_cfg.suspension.enabled:
+    held.pop(suspension.TILT_JOINT, None)
   return held
 
 
@@ -311,7 +315,8 @@ def load(stair, task, chair_cfg, sensors: str = "toe",
          robot_xml=constants.ROBOT_XML):
   """(variant MjModel, Layout) of a staircase scene for a task and chair
   config (the held chair pose differs between them)."""
-  spec, _ = scene.load_spec(stair, task, robot_xml)
+  spec, _ = scene.load_spec(stair, task, robot_xml,
+                            suspension=chair_cfg.suspension)
   try:
     full = spec.compile()
     held = held_joints(chair_cfg, task == "descent", start_pose(full))

@@ -1,0 +1,132 @@
+"""Seat suspension (ours, issue 18): the seat rides a soft, levelled spring.
+
+The trot shakes the trunk at 2-10 Hz, where ISO 2631-1's Wk weighs most,
+and a seat bolted to the chair passes all of it to the passenger (a_w z
+8-11 m/s^2 with the shipped policies). A seat on a spring whose natural
+frequency lies well below that band passes little of it: the suspension of
+a truck or tractor seat, and the passive form of the ideal lift bounded in
+experiments/seat_lift.md.
+
+Model (`add_to_spec`, at load time, only where `enabled`; without it the
+model is the MJCF's own): a slide joint `chair_suspension` first in the
+seat body, before the seat tilt, along the chair-yaw frame's z (upright
+once the arm has levelled the chair). It carries the seat, backrest,
+footrest, armrests and passenger, and it needs room: the seat body is
+raised by the stroke, so at full compression it sits where the MJCF puts
+it, just above the chair's yaw disc. The joint is a spring-damper, stiffness
+k = m0 (2 pi f)^2 and damping 2 zeta m0 (2 pi f) for the MJCF's sprung mass
+m0 (65 kg with the 57 kg passenger), with end stops at +-`stroke`. A force
+actuator beside it (`leveling_force`) carries the sprung weight along the
+slide, so the spring sits at mid stroke for any passenger: an air spring
+whose pressure is set for the load, as seat suspensions level. It acts
+between seat and chair, so the robot carries the passenger's weight as
+before; only the dynamic part is filtered.
+
+Earlier prototypes with a stiff servo tracking a low-passed height
+(experiments/seat_lift_prototype_{1,2}.patch) fought the chair arm's
+servo; a spring with no servo in the loop cannot.
+"""
+
+import math
+
+import jax.numpy as jp
+import ml_collections
+import mujoco
+import numpy as np
+
+JOINT = "chair_suspension"
+TILT_JOINT = "chair_seat_tilt"  # re-made after the suspension, unchanged
+G = 9.81  # m/s^2
+# The tilt joint's attributes copied when it is re-made after the slide.
+_JOINT_FIELDS = (
+    "actfrclimited", "actfrcrange", "actgravcomp", "align", "armature",
+    "axis", "damping", "frictionloss", "group", "limited", "margin", "pos",
+    "range", "ref", "solimp_friction", "solimp_limit", "solref_friction",
+    "solref_limit", "springdamper", "springref", "stiffness", "type",
+    "userdata",
+)
+
+
+def default_config() -> ml_collections.ConfigDict:
+  c = ml_collections.ConfigDict()
+  c.enabled = False
+  c.natural_hz = 0.5  # Hz, with the MJCF's sprung mass
+  c.damping_ratio = 0.6  # of critical, relative (seat against chair)
+  c.stroke = 0.1  # m, either way from mid stroke
+  c.force_max = 2000.0  # N, the levelling actuator's range (0 .. max)
+  return c
+
+
+def check(c) -> None:
+  for name in ("natural_hz", "stroke", "force_max"):
+    if not float(c[name]) > 0:
+      raise ValueError(f"chair.suspension.{name}={c[name]}: use a value > 0")
+  if float(c.damping_ratio) < 0:
+    raise ValueError(f"chair.suspension.damping_ratio={c.damping_ratio}:"
+                     " use a value >= 0")
+
+
+def spring(c, sprung_mass: float) -> tuple[float, float]:
+  """(stiffness N/m, damping N s/m) for the config and sprung mass (kg)."""
+  w = 2.0 * math.pi * float(c.natural_hz)
+  return sprung_mass * w * w, 2.0 * float(c.damping_ratio) * sprung_mass * w
+
+
+def add_to_spec(spec: mujoco.MjSpec, c) -> None:
+  """Adds the slide, its spring and its levelling actuator to a scene spec
+  (keyframes kept: the seat at mid stroke, no levelling force)."""
+  tilt = spec.joint(TILT_JOINT)
+  saved = {f: getattr(tilt, f) for f in _JOINT_FIELDS}
+  saved = {f: np.array(v) if isinstance(v, np.ndarray) else v
+           for f, v in saved.items()}
+  model = spec.compile()
+  qpos_adr = model.joint(TILT_JOINT).qposadr[0]
+  seat = model.joint(TILT_JOINT).bodyid[0]
+  stiffness, damping = spring(c, float(model.body_subtreemass[seat]))
+  keys = [(k, np.asarray(k.qpos), np.asarray(k.ctrl)) for k in spec.keys]
+  body = tilt.parent
+  body.pos = np.asarray(body.pos) + [0.0, 0.0, c.stroke]
+  spec.delete(tilt)
+  body.add_joint(
+      name=JOINT, type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0.0, 0.0, 1.0],
+      range=[-c.stroke, c.stroke], limited=mujoco.mjtLimited.mjLIMITED_TRUE,
+      stiffness=[stiffness, 0.0, 0.0], damping=[damping, 0.0, 0.0])
+  remade = body.add_joint(name=TILT_JOINT)
+  for f, v in saved.items():
+    setattr(remade, f, v)
+  act = spec.add_actuator(name=JOINT, target=JOINT,
+                          trntype=mujoco.mjtTrn.mjTRN_JOINT)
+  act.set_to_motor()
+  act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+  act.ctrlrange = [0.0, c.force_max]
+  for key, qpos, ctrl in keys:
+    key.qpos = np.insert(qpos, qpos_adr, 0.0)
+    if len(ctrl):
+      key.ctrl = np.append(ctrl, 0.0)
+
+
+def structure_mass(model: mujoco.MjModel, seat_body: int,
+                   passenger_body: int) -> float:
+  """kg the spring carries besides the passenger (seat, back, rests), from
+  the model's body masses as they are now."""
+  total = 0.0
+  for b in range(model.nbody):
+    a = b
+    while a > seat_body:
+      a = model.body_parentid[a]
+    if a == seat_body and b != passenger_body:
+      total += float(model.body_mass[b])
+  return total
+
+
+def leveling_force(sprung_mass, trunk_rot, arm_angle):
+  """N along the slide that holds `sprung_mass` (kg) at mid stroke.
+
+  The slide's axis is the chair-yaw frame's z: the trunk's z turned by the
+  arm's pitch about the trunk's y (the yaw turns about that axis, the
+  slider moves along x), so its world z component is
+  R[2, 0] sin(arm) + R[2, 2] cos(arm) for the trunk's rotation R.
+  """
+  axis_z = (trunk_rot[2, 0] * jp.sin(arm_angle)
+            + trunk_rot[2, 2] * jp.cos(arm_angle))
+  return sprung_mass * G * jp.maximum(axis_z, 0.0)
