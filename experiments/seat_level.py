@@ -1,7 +1,7 @@
 """How level the chair keeps the passenger with a trained policy (issue 18).
 
   python experiments/seat_level.py sweep --tau 0.2 0.1 0.05 0.02 \
-      [--tilt-leveling] [--episodes 20] [--workers 2] \
+      [--tilt-leveling] [--suspension] [--episodes 20] [--workers 2] \
       [--policy ascent=models/policies/ascent]
   python experiments/seat_level.py table REPORT.json ...
   python experiments/seat_level.py trace --task ascent [--tau 0.05] \
@@ -10,7 +10,8 @@
 The seat's pitch is set by the chair's levelling rule (quadchair/chair.py):
 the arm follows the trunk's nose-up pitch through a first-order low-pass
 of time constant `chair.pitch_filter_tau`; with `--tilt-leveling`
-(`chair.tilt_leveling`) the seat-tilt joint takes the pitch the arm leaves.
+(`chair.tilt_leveling`) the seat-tilt joint takes the pitch the arm leaves;
+with `--suspension` (`chair.suspension.enabled`) the seat rides its spring.
 The policy does not command the seat, so how far it leaves its set posture
 (the recline) on the flight is a property of that rule and of how the
 policy rocks the trunk.
@@ -43,7 +44,8 @@ from quadchair import evaluate  # pylint: disable=wrong-import-position
 from quadchair import sensors  # pylint: disable=wrong-import-position
 
 HEADER = (
-    "| report | task | chair rule: pitch filter s, tilt | episodes |"
+    "| report | task | chair rule: pitch filter s, tilt, suspension |"
+    " episodes |"
     " success (95 % CI)"
     " | seat pitch from set posture, peak / r.m.s. deg | the same on the"
     " flight deg | seat pitch from level, peak deg | seat a_w z m/s^2 |"
@@ -51,24 +53,27 @@ HEADER = (
 )
 
 
-def chair_extra(tau: float | None, tilt: bool) -> tuple:
+def chair_extra(tau: float | None, tilt: bool, sprung: bool = False) -> tuple:
   """Scenario overrides of the chair rule (none: as trained)."""
   extra = () if tau is None else (("chair.pitch_filter_tau", repr(tau)),)
-  return extra + ((("chair.tilt_leveling", "True"),) if tilt else ())
+  extra += (("chair.tilt_leveling", "True"),) if tilt else ()
+  return extra + ((("chair.suspension.enabled", "True"),) if sprung else ())
 
 
 def sweep(policies: dict, taus, tilt: bool, episodes: int, workers: int,
-          out: pathlib.Path) -> list[pathlib.Path]:
+          out: pathlib.Path, sprung: bool = False) -> list[pathlib.Path]:
   """One evaluator report per (task, tau); returns their paths."""
   paths = []
   for task, policy in policies.items():
     for tau in taus:
-      scenario = evaluate.Scenario(task, extra=chair_extra(float(tau), tilt))
+      scenario = evaluate.Scenario(
+          task, extra=chair_extra(float(tau), tilt, sprung))
       rows, meta = evaluate.run_episodes(policy, scenario, episodes, workers,
                                          0, progress=False)
       report = evaluate.summarize(rows, scenario, meta)
       report["policy"] = str(policy)
-      path = out / f"{task}_tau{tau:g}{'_tilt' if tilt else ''}.json"
+      path = out / (f"{task}_tau{tau:g}{'_tilt' if tilt else ''}"
+                    f"{'_suspension' if sprung else ''}.json")
       path.parent.mkdir(parents=True, exist_ok=True)
       path.write_text(evaluate.to_json(report))
       print(row(path, report), flush=True)
@@ -77,11 +82,20 @@ def sweep(policies: dict, taus, tilt: bool, episodes: int, workers: int,
 
 
 def _chair_rule(report: dict) -> str:
-  extra = dict(report["scenario"].get("extra") or ())
+  """The chair settings of a report (this script's or the evaluator CLI's,
+  whose keys start with "env."), and its riser or passenger if set."""
+  sc = report["scenario"]
+  extra = {k.removeprefix("env."): v for k, v in sc.get("extra") or ()}
   tau = extra.get("chair.pitch_filter_tau")
   tilt = extra.get("chair.tilt_leveling") == "True"
+  sprung = extra.get("chair.suspension.enabled") == "True"
+  spring = ", ".join(f"{k.rsplit('.', 1)[1]} {v}" for k, v in extra.items()
+                     if k.startswith("chair.suspension.")
+                     and not k.endswith(".enabled"))
+  where = "".join([f" ({spring})" if spring else "",f"; riser {sc['riser']:g} m" if sc.get("riser") else "",
+                   f"; {sc['mass']:g} kg" if sc.get("mass") else ""])
   return (f"{float(tau):g}" if tau else "trained (0.2)") + (
-      ", tilt" if tilt else "")
+      ", tilt" if tilt else "") + (", suspension" if sprung else "") + where
 
 
 def row(path: pathlib.Path, report: dict) -> str:
@@ -177,6 +191,8 @@ def main(argv=None) -> int:
   s.add_argument("--tau", type=float, nargs="+", required=True)
   s.add_argument("--tilt-leveling", action="store_true",
                  help="the seat tilt takes the pitch the arm leaves")
+  s.add_argument("--suspension", action="store_true",
+                 help="the seat rides its spring (chair.suspension)")
   s.add_argument("--episodes", type=int, default=20)
   s.add_argument("--workers", type=int, default=1)
   s.add_argument("--policy", action="append", default=None,
@@ -203,7 +219,7 @@ def main(argv=None) -> int:
   specs = args.policy or [f"{t}=models/policies/{t}"
                           for t in ("ascent", "descent")]
   paths = sweep(_policies(specs), args.tau, args.tilt_leveling, args.episodes,
-                args.workers, args.out)
+                args.workers, args.out, args.suspension)
   print(table(paths))
   return 0
 
