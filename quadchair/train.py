@@ -8,6 +8,10 @@
   --workdir DIR          checkpoints, metrics.jsonl, TensorBoard (default
                          runs/<preset name>)
   --resume               continue the latest checkpoint in --workdir
+  --init-from POLICY     start a new run from an exported policy's (or a
+                         checkpoint's) normaliser, policy and value: a
+                         fine-tune under a new preset; fresh optimiser,
+                         envs and curriculum
   --print-config         print the resolved config (JSON) and exit
 
 Ctrl-C or SIGTERM finishes the current PPO iteration, writes a checkpoint
@@ -40,8 +44,10 @@ from quadchair import stairs  # pylint: disable=wrong-import-position
 # Keys that may differ between a checkpoint's config and a resumed run.
 # The chair's controller settings (the policy commands no chair joint, so
 # observation and action stay as they were) may change too: a fine-tune of
-# a policy under a new chair rule.
-CHAIR_RULE = ("env.chair.tilt_leveling", "env.chair.pitch_filter_tau")
+# a policy under a new chair rule or seat suspension (a saved env state that
+# no longer fits restarts the envs).
+CHAIR_RULE = ("env.chair.tilt_leveling", "env.chair.pitch_filter_tau",
+              "env.chair.suspension.")
 RESUMABLE_CHANGES = ("ppo.num_timesteps", "train.", "env.mujoco_threads",
                      "ppo.batch_size", "ppo.num_minibatches", "cpu.",
                      "env.reward.scales.", "ppo.entropy_cost") + CHAIR_RULE
@@ -81,11 +87,18 @@ def parse_args(argv):
                  help="where checkpoints and logs go (default: runs/NAME)")
   p.add_argument("--resume", action="store_true",
                  help="continue the latest checkpoint in --workdir")
+  p.add_argument("--init-from", type=pathlib.Path, default=None,
+                 metavar="POLICY",
+                 help="start from this exported policy or checkpoint's"
+                 " parameters (a fine-tune; not with --resume)")
   p.add_argument("--no-progress", action="store_true",
                  help="no progress bar (logs still go to metrics.jsonl)")
   p.add_argument("--print-config", action="store_true",
                  help="print the resolved config (JSON) and exit")
   args, rest = p.parse_known_args(argv)
+  if args.resume and args.init_from:
+    raise config_lib.ConfigError(
+        "--init-from starts a new run and --resume continues one: give one")
   return args, config_lib.overrides_from(rest)
 
 
@@ -252,6 +265,10 @@ def main(argv) -> int:
   t0 = time.monotonic()
   if resume_step is None:
     run_state = trainer.init(cfg.ppo.seed)
+    if args.init_from:
+      run_state = _init_from(trainer, run_state, args.init_from, obs_size,
+                             env.action_size)
+      base_meta["init_from"] = str(args.init_from)
   else:
     run_state = _restore(trainer, mngr, resume_step, meta, cfg, n_dev)
     print(f"resumed {workdir} at {resume_step:,} env steps", flush=True)
@@ -343,6 +360,39 @@ def _to_save(run_state) -> dict:
       "key": run_state.key,
       "curriculum": _curriculum_of(run_state.env),
   }
+
+
+def _init_from(trainer, run_state, path: pathlib.Path, obs_size: dict,
+               action_size: int):
+  """`run_state` with the normaliser, policy and value of the policy at
+  `path` and an optimiser state fresh for them."""
+  from quadchair import ppo  # pylint: disable=import-outside-toplevel
+
+  _, (normaliser, policy, value), meta = checkpoint.load_policy(path)
+  if (meta["observation_size"] != obs_size
+      or meta["action_size"] != action_size):
+    raise checkpoint.CheckpointError(
+        f"--init-from {path}: its observation sizes"
+        f" {meta['observation_size']} / action size {meta['action_size']}"
+        f" do not fit this env's {obs_size} / {action_size}")
+  train = ppo.unreplicate(run_state.train)
+  params = train.params.replace(policy=policy, value=value)
+  same = lambda a, b: (jax.tree_util.tree_structure(a)
+                       == jax.tree_util.tree_structure(b) and all(
+                           np.shape(x) == np.shape(y) for x, y in zip(
+                               jax.tree_util.tree_leaves(a),
+                               jax.tree_util.tree_leaves(b))))
+  if not (same(params, train.params)
+          and same(normaliser, train.normalizer_params)):
+    raise checkpoint.CheckpointError(
+        f"--init-from {path}: its networks differ from this config's"
+        " (ppo.policy_hidden_layer_sizes / value_hidden_layer_sizes): use"
+        " the policy's own sizes")
+  train = train.replace(params=params, normalizer_params=normaliser,
+                        optimizer_state=trainer.optimizer.init(params))
+  print(f"initialised from {path} (its {meta.get('env_steps', '?')} env"
+        " steps; fresh optimiser, envs and curriculum)", flush=True)
+  return run_state._replace(train=trainer.replicate(train))
 
 
 def _restore(trainer, mngr, step: int, meta: dict, cfg, n_dev: int):

@@ -377,3 +377,34 @@ def test_resume_accepts_new_fields_and_reward_weights(tmp_path, monkeypatch,
   reclined = config_lib.apply_overrides(cfg, [("env.chair.recline", "0.1")])
   with pytest.raises(checkpoint.CheckpointError, match="recline"):
     open_workdir(work, reclined, resume=True)
+
+
+@pytest.mark.slow
+def test_init_from_a_policy_starts_from_its_parameters(zero_policy, cache_env,
+                                                       tmp_path):
+  proc = train_tiny(cache_env, tmp_path / "ft", f"--init-from={zero_policy}",
+                    f"--config.ppo.num_timesteps={PER_ITER}",
+                    "--config.ppo.learning_rate=1e-6")
+  assert f"initialised from {zero_policy}" in proc.stdout
+  leaves, meta = _policy_leaves(tmp_path / "ft")
+  zero, _ = _policy_leaves(zero_policy)
+  # (normaliser, policy, value): the policy, all zeros in the export, moved
+  # at most a few learning-rate steps; a fresh init is O(0.1).
+  _, policy, _ = checkpoint.load_policy(tmp_path / "ft")[1]
+  assert max(float(np.max(np.abs(x)))
+             for x in jax.tree_util.tree_leaves(policy)) < 1e-3
+  assert meta["init_from"] == str(zero_policy)
+  assert len(leaves) == len(zero)
+
+
+def test_init_from_refuses_resume_and_other_networks(zero_policy, cache_env,
+                                                     tmp_path):
+  both = train_tiny(cache_env, tmp_path / "a", f"--init-from={zero_policy}",
+                    "--resume", check=False)
+  assert both.returncode == 2
+  assert "give one" in both.stderr.strip().splitlines()[-1]
+  wider = train_tiny(cache_env, tmp_path / "b", f"--init-from={zero_policy}",
+                     "--config.ppo.policy_hidden_layer_sizes=(8,)",
+                     check=False)
+  assert wider.returncode == 2
+  assert "networks differ" in wider.stderr.strip().splitlines()[-1]
