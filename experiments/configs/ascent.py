@@ -18,7 +18,9 @@ each measured in experiments/learnability.md:
   passenger's feet over the first treads (static clearance at 12 cm, level
   trunk: -0.082 m -> +0.061 m), and the seat-tilt joint holds that posture
   against the pitch the arm leaves (`chair.tilt_leveling`,
-  experiments/seat_level.md; the shipped policies were trained before it);
+  experiments/seat_level.md; the shipped policies were trained before it),
+  and the seat rides a soft, levelled spring (`chair.suspension`, 0.5 Hz,
+  +-10 cm: experiments/seat_suspension.md);
 - training only: a chair, passenger or trunk touch is penalised instead of
   ending the episode (evaluation still counts it as a failure), and the top
   level's riser jitter only goes down (the chair clears 12 cm, not 14);
@@ -41,6 +43,7 @@ def get_config():
   env.gait.frequency_mode = "shared"
   env.chair.recline = 0.35  # rad, seat tilted back while walking
   env.chair.tilt_leveling = True
+  env.chair.suspension.enabled = True
   env.termination.touch = False  # training only: see the reward's touch
   env.reward = rewards.default_config("shaped")
   env.reward.scales.touch = -1000.0  # per second of touching
