@@ -186,9 +186,27 @@ def comfort_targets(full: dict) -> str:
       f" target within {LEVEL_TARGET:g}: {verdict(tilt, LEVEL_TARGET)}.")
 
 
+def _started_from(meta: dict) -> dict | None:
+  """{"path", "env_steps"} of the policy a fine-tune started from (read
+  before the export replaces it), or None for a run from scratch."""
+  start = meta.get("init_from")
+  if isinstance(start, str):  # written before the steps were kept
+    try:
+      steps = checkpoint.load_policy(ROOT / start)[2].get("env_steps")
+    except checkpoint.CheckpointError:
+      steps = None
+    start = {"path": start, "env_steps": steps}
+  return start
+
+
+def _steps(n) -> str:
+  return f"{n:,}" if n is not None else "an unrecorded number of"
+
+
 def ship(task, workdir, args) -> str:
   out = ROOT / "models" / "policies" / task
   _, params, meta = checkpoint.load_policy(workdir)
+  start = _started_from(meta)
   checkpoint.export_policy(out, params, meta, overwrite=True)
   shutil.copyfile(pathlib.Path(workdir) / "metrics.jsonl",
                   out / "metrics.jsonl")
@@ -216,8 +234,12 @@ def ship(task, workdir, args) -> str:
   lines = [
       f"# {task} policy",
       "",
-      f"Trained with `python -m quadchair.train --config={cfg['name']}`"
-      f" ({cfg['env']['reward']['preset']} reward preset,"
+      (f"Fine-tuned from `{start['path']}` as it was then"
+       f" ({_steps(start['env_steps'])} env steps) with `python -m"
+       " quadchair.train"
+       f" --config={cfg['name']} --init-from {start['path']}`" if start else
+       f"Trained with `python -m quadchair.train --config={cfg['name']}`")
+      + f" ({cfg['env']['reward']['preset']} reward preset,"
       f" env.backend={cfg['env'].get('backend')}, {cfg['ppo']['num_envs']}"
       f" envs) on {args.machine}: {train['env_steps']:,} env steps in"
       f" {train['wall_s'] / 3600:.1f} h of training. Exported by"

@@ -266,11 +266,14 @@ def main(argv) -> int:
   if resume_step is None:
     run_state = trainer.init(cfg.ppo.seed)
     if args.init_from:
-      run_state = _init_from(trainer, run_state, args.init_from, obs_size,
-                             env.action_size)
-      base_meta["init_from"] = str(args.init_from)
+      run_state, steps_before = _init_from(trainer, run_state, args.init_from,
+                                           obs_size, env.action_size)
+      base_meta["init_from"] = {"path": str(args.init_from),
+                                "env_steps": steps_before}
   else:
     run_state = _restore(trainer, mngr, resume_step, meta, cfg, n_dev)
+    if "init_from" in meta:  # a fine-tune stays one
+      base_meta["init_from"] = meta["init_from"]
     print(f"resumed {workdir} at {resume_step:,} env steps", flush=True)
   (workdir / "config.json").write_text(json.dumps(cfg.to_dict(), indent=1))
 
@@ -364,8 +367,8 @@ def _to_save(run_state) -> dict:
 
 def _init_from(trainer, run_state, path: pathlib.Path, obs_size: dict,
                action_size: int):
-  """`run_state` with the normaliser, policy and value of the policy at
-  `path` and an optimiser state fresh for them."""
+  """(`run_state` with the normaliser, policy and value of the policy at
+  `path` and an optimiser state fresh for them, that policy's env steps)."""
   from quadchair import ppo  # pylint: disable=import-outside-toplevel
 
   _, (normaliser, policy, value), meta = checkpoint.load_policy(path)
@@ -392,7 +395,8 @@ def _init_from(trainer, run_state, path: pathlib.Path, obs_size: dict,
                         optimizer_state=trainer.optimizer.init(params))
   print(f"initialised from {path} (its {meta.get('env_steps', '?')} env"
         " steps; fresh optimiser, envs and curriculum)", flush=True)
-  return run_state._replace(train=trainer.replicate(train))
+  return (run_state._replace(train=trainer.replicate(train)),
+          meta.get("env_steps"))
 
 
 def _restore(trainer, mngr, step: int, meta: dict, cfg, n_dev: int):

@@ -393,7 +393,7 @@ def test_init_from_a_policy_starts_from_its_parameters(zero_policy, cache_env,
   _, policy, _ = checkpoint.load_policy(tmp_path / "ft")[1]
   assert max(float(np.max(np.abs(x)))
              for x in jax.tree_util.tree_leaves(policy)) < 1e-3
-  assert meta["init_from"] == str(zero_policy)
+  assert meta["init_from"] == {"path": str(zero_policy), "env_steps": 0}
   assert len(leaves) == len(zero)
 
 

@@ -1,0 +1,18 @@
+"""experiments/ship.py's reading of where a fine-tuned policy started."""
+
+from conftest import load_experiment
+
+ship = load_experiment("ship")
+
+
+def test_a_fine_tune_names_the_policy_and_steps_it_started_from(zero_policy):
+  assert ship._started_from({}) is None  # a run from scratch
+  kept = {"path": "models/policies/ascent", "env_steps": 10_649_600}
+  assert ship._started_from({"init_from": kept}) == kept
+  # An older checkpoint kept only the path: the steps are read from there.
+  assert ship._started_from({"init_from": str(zero_policy)}) == {
+      "path": str(zero_policy), "env_steps": 0}
+  gone = ship._started_from({"init_from": "no/such/policy"})
+  assert gone == {"path": "no/such/policy", "env_steps": None}
+  assert ship._steps(None) == "an unrecorded number of"
+  assert ship._steps(1234567) == "1,234,567"
