@@ -134,3 +134,32 @@ def test_bad_settings_name_the_key(key, value):
   c.suspension[key] = value
   with pytest.raises(ValueError, match=f"chair.suspension.{key}"):
     chair.check(c)
+
+
+def test_the_env_levels_the_seat_for_its_passenger():
+  """CpuSim (the env's own control code in C MuJoCo): the levelling force
+  carries the episode's passenger, and the policy's sizes do not change."""
+  from conftest import tiny_config  # pylint: disable=import-outside-toplevel
+
+  import jax  # pylint: disable=import-outside-toplevel
+
+  from quadchair import cpu_sim  # pylint: disable=import-outside-toplevel
+
+  cfg = tiny_config()
+  plain = cpu_sim.CpuSim(cfg.env)
+  cfg.env.chair.suspension.enabled = True
+  sim = cpu_sim.CpuSim(cfg.env)
+  assert sim.env.observation_size == plain.env.observation_size
+  assert sim.env.action_size == plain.env.action_size
+  m, ids = sim.model, sim.env.ids
+  adr = m.joint(suspension.JOINT).qposadr[0]
+  for passenger_kg in (10.0, 57.0):
+    sim.reset(jax.random.PRNGKey(0), overrides={"mass": passenger_kg})
+    for _ in range(25):  # 0.5 s, the gait ramping in
+      sim.step(np.zeros(sim.env.action_size))
+    d = sim.data
+    sprung = suspension.structure_mass(m, ids.seat_body, ids.passenger)
+    axis_z = d.xaxis[m.joint(suspension.JOINT).id][2]
+    assert d.ctrl[ids.suspension_act] == pytest.approx(
+        (sprung + passenger_kg) * suspension.G * axis_z, rel=0.02)
+    assert abs(d.qpos[adr]) < 0.05  # m, the seat near mid stroke
