@@ -119,14 +119,25 @@ def structure_mass(model: mujoco.MjModel, seat_body: int,
   return total
 
 
-def leveling_force(sprung_mass, trunk_rot, arm_angle):
+def leveling_force(sprung_mass, trunk_rot, arm_angle, xp=jp):
   """N along the slide that holds `sprung_mass` (kg) at mid stroke.
 
   The slide's axis is the chair-yaw frame's z: the trunk's z turned by the
   arm's pitch about the trunk's y (the yaw turns about that axis, the
   slider moves along x), so its world z component is
   R[2, 0] sin(arm) + R[2, 2] cos(arm) for the trunk's rotation R.
+  `xp`: jax.numpy (the env) or numpy (C MuJoCo loops, `set_leveling`).
   """
-  axis_z = (trunk_rot[2, 0] * jp.sin(arm_angle)
-            + trunk_rot[2, 2] * jp.cos(arm_angle))
-  return sprung_mass * G * jp.maximum(axis_z, 0.0)
+  axis_z = (trunk_rot[2, 0] * xp.sin(arm_angle)
+            + trunk_rot[2, 2] * xp.cos(arm_angle))
+  return sprung_mass * G * xp.maximum(axis_z, 0.0)
+
+
+def set_leveling(model, data, ids, structure_kg: float) -> None:
+  """Writes the levelling force for the model's passenger into a C MuJoCo
+  `data.ctrl` (the trip's own phases); a no-op without the suspension."""
+  if ids.suspension_act < 0:
+    return
+  data.ctrl[ids.suspension_act] = leveling_force(
+      structure_kg + model.body_mass[ids.passenger],
+      data.xmat[ids.trunk].reshape(3, 3), data.qpos[ids.chair_qpos[0]], np)

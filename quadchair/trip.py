@@ -87,6 +87,7 @@ from quadchair import gait  # pylint: disable=wrong-import-position
 from quadchair import kinematics  # pylint: disable=wrong-import-position
 from quadchair import scene  # pylint: disable=wrong-import-position
 from quadchair import stairs  # pylint: disable=wrong-import-position
+from quadchair import suspension  # pylint: disable=wrong-import-position
 from quadchair import wheeled  # pylint: disable=wrong-import-position
 
 PHASES = ("drive", "to_walk", "climb", "settle", "to_wheel", "drive_goal")
@@ -388,6 +389,8 @@ class Recorder:
     self._seat = comfort.SeatProbe(model)
     comfort.check_rate(1.0 / self.dt)  # ComfortError, a ValueError
     self._act_dof = model.jnt_dofadr[model.actuator_trnid[:, 0]]
+    self._sprung = suspension.structure_mass(model, ids.seat_body,
+                                             ids.passenger)
     self._groups = [actuator_groups(ids)[g] for g in GROUPS]
     self.phase = None
     self.samples = {}
@@ -405,8 +408,13 @@ class Recorder:
     self.phase = phase
     self.samples[phase] = {k: [] for k in _SAMPLE_KEYS}
 
+  def level(self):
+    """The seat suspension's levelling force, where there is one."""
+    suspension.set_leveling(self.model, self.data, self.ids, self._sprung)
+
   def step(self):
     m, d = self.model, self.data
+    self.level()
     mujoco.mj_step(m, d)
     self.time += self.dt
     s = self.samples[self.phase]
@@ -610,6 +618,7 @@ class Trip:
     for _ in range(int(round(START_SETTLE_S / self.rec.dt))):
       wheeled.set_wheels(d, self.ids, wheeled.hold_speed(
           d.qpos[self._wheel_q], hold))
+      self.rec.level()
       mujoco.mj_step(m, d)
     d.time = 0.0
 
@@ -632,6 +641,7 @@ class Trip:
     self._set_scene()
     mujoco.mj_forward(m, d)
     for _ in range(int(round(settle_s / self.rec.dt))):
+      self.rec.level()
       mujoco.mj_step(m, d)
     d.time = 0.0
 

@@ -667,12 +667,33 @@ def joint_addresses(model: mujoco.MjModel, names) -> tuple[np.ndarray, ...]:
   return qadr, dadr
 
 
+# The joints of wheel_qpos's (35,) vector, in its (the MJCF's) order.
+MJCF_QPOS_JOINTS = ((constants.ROOT_JOINT,) + tuple(
+    f"{leg}_{j}" for leg in constants.LEGS
+    for j in ("hip", "upper1", "upper2", "lower", "wheel"))
+                    + constants.CHAIR_JOINTS)
+
+
+def to_model_qpos(model, mjcf_qpos) -> np.ndarray:
+  """A (35,) MJCF-ordered qpos laid out for `model`, joint by joint; joints
+  the MJCF lacks (the seat suspension's slide) stay at 0."""
+  out = np.zeros(model.nq)
+  i = 0
+  for name in MJCF_QPOS_JOINTS:
+    joint = model.joint(name)
+    n = 7 if joint.type[0] == mujoco.mjtJoint.mjJNT_FREE else 1
+    out[joint.qposadr[0]:joint.qposadr[0] + n] = mjcf_qpos[i:i + n]
+    i += n
+  return out
+
+
 def place_on_wheels(model, data, ids, geom: WheelGeometry, pos_xy,
                     yaw: float = 0.0, floor_z: float = 0.0,
                     descent: bool = False) -> None:
   """Resets `data` to the wheeled posture at rest, targets set to hold it."""
   mujoco.mj_resetData(model, data)
-  data.qpos[:] = wheel_qpos(geom, pos_xy, yaw, descent)
+  data.qpos[:] = to_model_qpos(model, wheel_qpos(geom, pos_xy, yaw,
+                                                 descent))
   data.qpos[2] += floor_z
   data.ctrl[:] = 0.0
   set_legs(data, ids, wheel_leg_angles(geom))

@@ -163,3 +163,42 @@ def test_the_env_levels_the_seat_for_its_passenger():
     assert d.ctrl[ids.suspension_act] == pytest.approx(
         (sprung + passenger_kg) * suspension.G * axis_z, rel=0.02)
     assert abs(d.qpos[adr]) < 0.05  # m, the seat near mid stroke
+
+
+def test_c_mujoco_loops_level_the_seat_as_the_env_does(sprung_model):
+  m = sprung_model
+  ids = scene.Ids.resolve(m, scene.stairs.build(scene.spec_from("stairs")))
+  d = mujoco.MjData(m)
+  mujoco.mj_resetDataKeyframe(m, d, 0)
+  d.qpos[m.joint("chair_arm").qposadr[0]] = 0.3
+  mujoco.mj_kinematics(m, d)
+  structure = suspension.structure_mass(m, ids.seat_body, ids.passenger)
+  suspension.set_leveling(m, d, ids, structure)
+  expected = suspension.leveling_force(
+      structure + m.body_mass[ids.passenger],
+      d.xmat[ids.trunk].reshape(3, 3), 0.3)
+  assert d.ctrl[ids.suspension_act] == pytest.approx(float(expected))
+  plain, built = scene.load("stairs", "ascent", sensors="toe")
+  plain_ids = scene.Ids.resolve(plain, built)
+  assert plain_ids.suspension_act == -1
+  plain_data = mujoco.MjData(plain)
+  suspension.set_leveling(plain, plain_data, plain_ids, structure)  # no-op
+  assert not plain_data.ctrl.any()
+
+
+def test_the_wheeled_posture_fits_the_sprung_model(sprung_model):
+  """The trip's wheeled start (wheeled.wheel_qpos, the MJCF's 35 joints)
+  is placed by joint name, the slide at mid stroke."""
+  from quadchair import wheeled  # pylint: disable=import-outside-toplevel
+
+  plain, _ = scene.load("stairs", "ascent", sensors="toe")
+  geom = wheeled.WheelGeometry.from_model(plain)
+  q = wheeled.wheel_qpos(geom, (0.3, 0.1), 0.2, True)
+  np.testing.assert_array_equal(wheeled.to_model_qpos(plain, q), q)
+  m = sprung_model
+  out = wheeled.to_model_qpos(m, q)
+  assert out.shape == (m.nq,)
+  assert out[m.joint(suspension.JOINT).qposadr[0]] == 0.0
+  for name in ("chair_yaw", "chair_slider", "FL_lower", "chair_seat_tilt"):
+    assert out[m.joint(name).qposadr[0]] == q[
+        plain.joint(name).qposadr[0]], name
