@@ -46,6 +46,7 @@ from quadchair import suspension  # pylint: disable=wrong-import-position
 # prescribed mount motion instead of a gait.
 RIG = """
 <mujoco>
+  <compiler angle="radian"/>
   <option timestep="0.001"/>
   <worldbody>
     <body name="mount">

@@ -25,12 +25,26 @@ sit 0.25 m above the ground 0.35 m ahead of the front toes, over the treads
 of the first steps, before the trunk has pitched with the flight
 (experiments/learnability.md); 0 keeps the paper's level seat.
 
+`tilt_skyhook` (ours, issue 18) makes the tilt servo a skyhook: it damps
+the seat's pitch rate in the world instead of the joint's. A position servo
+with the joint's damping d, tracking a target from the trunk's pose, pushes
+the seat with d times the carrier's pitch rate (trunk gyro + arm encoder),
+which is how the trot's pitching reached the seat (experiments/
+seat_active.md). Adding (d h + c (h - tilt rate)) / kp to the target, h the
+tilt rate that would hold the seat still in the world, cancels that, so the
+joint's damping and c both damp the seat's own world rate; the stiffness
+stays kp about the levelled posture. `feedback` reads what it needs from MJX or C MuJoCo
+data alike.
+
 `suspension` (ours, issue 18) puts the seat on a soft, levelled spring
 (`quadchair.suspension`).
 """
 
+from typing import Any, NamedTuple
+
 import jax.numpy as jp
 import ml_collections
+import mujoco
 
 from quadchair import posture
 from quadchair import suspension
@@ -45,6 +59,8 @@ def default_config() -> ml_collections.ConfigDict:
   c.pitch_filter_tau = 0.2  # s, low-pass on the trunk pitch
   c.recline = 0.0  # rad, seat tilted back while walking (joint range 45 deg)
   c.tilt_leveling = False  # the seat tilt takes the pitch the arm leaves
+  c.tilt_skyhook = 0.0  # N m s/rad on the seat's world pitch rate; 0: off
+  # (with tilt_leveling)
   c.suspension = suspension.default_config()  # the seat's spring
   return c
 
@@ -54,7 +70,71 @@ def check(c) -> None:
     raise ValueError(
         f"chair.recline={c.recline} rad: the seat tilts back 0 .. 0.785 rad"
     )
+  if not c.tilt_skyhook >= 0.0:
+    raise ValueError(
+        f"chair.tilt_skyhook={c.tilt_skyhook} N m s/rad: use a value >= 0"
+    )
+  if c.tilt_skyhook > 0 and not c.tilt_leveling:
+    raise ValueError(
+        f"chair.tilt_skyhook={c.tilt_skyhook} needs chair.tilt_leveling=True"
+        " (the skyhook acts on the levelled tilt)"
+    )
   suspension.check(c.suspension)
+
+
+class Plant(NamedTuple):
+  """Addresses and gains of the chair in a compiled model (`plant`)."""
+
+  arm_qpos: int
+  arm_dof: int
+  tilt_dof: int
+  trunk_pitch_dof: int  # the root free joint's angular y (trunk frame)
+  seat_body: int
+  slide_dof: int  # the suspension's slide; -1: none
+  tilt_damping: float  # N m s/rad, the tilt joint's own damping
+  tilt_kp: float  # N m/rad, the tilt servo's stiffness
+
+
+class Feedback(NamedTuple):
+  """What the chair's controllers measure before each control step."""
+
+  arm_angle: Any  # rad, the arm's encoder
+  carrier_rate: Any  # rad/s, trunk gyro (y) + arm encoder rate: the seat
+  # carrier's turn about the trunk's y axis, positive nose down
+  tilt_rate: Any  # rad/s, the seat-tilt joint's encoder rate
+  seat_z: Any  # m, the seat body's height (xpos: one physics step behind)
+  stroke_rate: Any  # m/s, the suspension slide's rate (0 without one)
+
+
+def plant(model: mujoco.MjModel, seat_body: int) -> Plant:
+  joint = model.joint
+  slide = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT,
+                            suspension.JOINT)
+  tilt = joint("chair_seat_tilt").dofadr[0]
+  return Plant(
+      arm_qpos=int(joint("chair_arm").qposadr[0]),
+      arm_dof=int(joint("chair_arm").dofadr[0]),
+      tilt_dof=int(tilt),
+      trunk_pitch_dof=int(model.jnt_dofadr[model.body_jntadr[
+          model.body("trunk").id]]) + 4,
+      seat_body=seat_body,
+      slide_dof=int(model.jnt_dofadr[slide]) if slide >= 0 else -1,
+      tilt_damping=float(model.dof_damping[tilt]),
+      tilt_kp=float(model.actuator_gainprm[
+          model.actuator("chair_seat_tilt").id, 0]),
+  )
+
+
+def feedback(data, p: Plant) -> Feedback:
+  """`Feedback` from MJX `Data` or C `MjData` (same field names)."""
+  qv = data.qvel
+  return Feedback(
+      arm_angle=data.qpos[p.arm_qpos],
+      carrier_rate=qv[p.trunk_pitch_dof] + qv[p.arm_dof],
+      tilt_rate=qv[p.tilt_dof],
+      seat_z=data.xpos[p.seat_body, 2],
+      stroke_rate=qv[p.slide_dof] if p.slide_dof >= 0 else 0.0 * qv[0],
+  )
 
 
 def filter_pitch(c, filtered, pitch, dt):
@@ -63,10 +143,11 @@ def filter_pitch(c, filtered, pitch, dt):
   return filtered + alpha * (pitch - filtered)
 
 
-def targets(c, pitch_filtered, pitch, descent: bool, arm_angle):
+def targets(c, pitch_filtered, pitch, descent: bool, fb: Feedback,
+            p: Plant | None = None):
   """(8,) chair joint targets (CHAIR_JOINTS order) for the trunk's nose-up
-  pitch, low-passed (`filter_pitch`) and as measured, and the arm's measured
-  angle (rad)."""
+  pitch, low-passed (`filter_pitch`) and as measured, and the chair's
+  measurements `fb` (the plant `p` is needed for `tilt_skyhook`)."""
   base = jp.asarray(posture.CHAIR_DESCENT if descent else posture.CHAIR_ASCENT)
   base = base.at[3].set(-c.recline)  # chair_seat_tilt: negative tilts back
   if not c.leveling:
@@ -77,6 +158,12 @@ def targets(c, pitch_filtered, pitch, descent: bool, arm_angle):
     out = out.at[1].set((1.0 - arm / c.arm_max) * posture.SLIDER_RIDE)
   if c.tilt_leveling:
     facing = -1.0 if descent else 1.0
-    tilt = facing * (pitch - arm_angle) - c.recline
+    tilt = facing * (pitch - fb.arm_angle) - c.recline
+    if c.tilt_skyhook > 0:
+      if p is None:
+        raise ValueError("chair.tilt_skyhook needs the model's Plant")
+      hold = -facing * fb.carrier_rate  # tilt rate: seat still in the world
+      tilt = tilt + (p.tilt_damping * hold
+                     + c.tilt_skyhook * (hold - fb.tilt_rate)) / p.tilt_kp
     out = out.at[3].set(jp.clip(tilt, -TILT_MAX, 0.0))
   return out

@@ -16,6 +16,7 @@ import jax.numpy as jp
 import mujoco
 import numpy as np
 
+from quadchair import chair
 from quadchair import curriculum
 from quadchair import env as env_lib
 from quadchair import physics
@@ -75,7 +76,8 @@ class Controller:
       ctrl, updates = self.control(
           info, np.float32(data.xpos[trunk]),
           np.float32(data.xmat[trunk]).reshape(3, 3), action,
-          np.float32(data.qpos[ids.chair_qpos[0]]),
+          chair.Feedback(*map(np.float32,
+                              chair.feedback(data, self.env.chair_plant))),
       )
       data.ctrl[:] = np.asarray(ctrl)
       for _ in range(self.n_sub):

@@ -173,6 +173,10 @@ class StairEnv:
     # kg the seat suspension carries besides the passenger.
     self._sprung_structure = suspension.structure_mass(
         self.mj_model, self.ids.seat_body, self.ids.passenger)
+    self.chair_plant = chair.plant(self.mj_model, self.ids.seat_body)
+    slide = self.chair_plant.slide_dof
+    self._slide_damping = (float(self.mj_model.dof_damping[slide])
+                           if slide >= 0 else 0.0)
     self._seat_geom, self._seat_offset, self._seat_up = _seat_in_geom(
         self.mj_model, self.ids)
     self.geometry = kinematics.LegGeometry.from_model(self.mj_model)
@@ -311,7 +315,7 @@ class StairEnv:
       data, info, fell = carry
       ctrl, updates = self.control(
           info, data.xpos[trunk], data.xmat[trunk], action,
-          data.qpos[self.ids.chair_qpos[0]]
+          chair.feedback(data, self.chair_plant)
       )
       data = self.physics.step(data, ctrl, info["mass"], self._n_substeps,
                                sense=i == last)
@@ -403,9 +407,9 @@ class StairEnv:
         f.direction, f.origin, f.resolution, info["goal_index"], xy
     )
 
-  def control(self, info, pos, rot, action, arm_angle):
+  def control(self, info, pos, rot, action, fb: chair.Feedback):
     """Actuator targets for `action` given the trunk pose (world) and the
-    chair arm's measured angle (rad).
+    chair's measurements (`chair.feedback` of the data).
 
     Returns the (nu,) ctrl vector and the info entries the step updates.
     """
@@ -435,11 +439,18 @@ class StairEnv:
     ctrl = ctrl.at[ids.leg_act[:, 3]].set(q[:, 2])
     ctrl = ctrl.at[ids.wheel_act].set(0.0)
     ctrl = ctrl.at[ids.chair_act].set(
-        chair.targets(c.chair, pitch_f, pitch, self._descent, arm_angle)
+        chair.targets(c.chair, pitch_f, pitch, self._descent, fb,
+                      self.chair_plant)
     )
+    sc = c.chair.suspension
+    seat_v, seat_v_low = suspension.seat_velocity_step(
+        sc, fb.seat_z, info["seat_z"], info["seat_v_low"], c.tg_dt,
+        info["tg_step"] > 0)
     if ids.suspension_act >= 0:
-      ctrl = ctrl.at[ids.suspension_act].set(suspension.leveling_force(
-          self._sprung_structure + info["mass"], rot, arm_angle))
+      leveling = suspension.leveling_force(
+          self._sprung_structure + info["mass"], rot, fb.arm_angle)
+      ctrl = ctrl.at[ids.suspension_act].set(suspension.active_force(
+          sc, leveling, seat_v, fb.stroke_rate, self._slide_damping))
     updates = {
         "phase": gs.new_phase,
         "residuals": residuals,
@@ -447,6 +458,8 @@ class StairEnv:
         "frequency": gs.frequency,
         "twist": twist,
         "pitch_filtered": pitch_f,
+        "seat_z": jp.asarray(fb.seat_z, jp.float32),
+        "seat_v_low": jp.asarray(seat_v_low, jp.float32),
     }
     return ctrl, updates
 
@@ -740,6 +753,10 @@ class StairEnv:
         "frequency": jp.full((4,), self._gait.frequency),
         "twist": jp.array([self._travel_sign, 0.0]),
         "pitch_filtered": pitch,
+        # The seat's height and low-passed vertical velocity (m, m/s) for
+        # the suspension's skyhook; the first control step fills them.
+        "seat_z": jp.zeros(()),
+        "seat_v_low": jp.zeros(()),
         "prev_action": jp.zeros(self._action_size),
         "prev_lin_vel": jp.zeros(3),
         "prev_toe_pos": readings.toe_pos,

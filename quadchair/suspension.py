@@ -22,6 +22,16 @@ whose pressure is set for the load, as seat suspensions level. It acts
 between seat and chair, so the robot carries the passenger's weight as
 before; only the dynamic part is filtered.
 
+`skyhook` (> 0) makes the actuator active (experiments/seat_active.md): it
+also cancels the passive damper (+ c_p times the slide's rate) and damps
+the seat's own vertical velocity in the world instead, the skyhook damper
+of active seat and vehicle suspensions (Karnopp 1974), which damps the
+resonance without passing the chair's fast motion on as a relative damper
+does. The velocity is the seat height's rate, high-passed at
+`skyhook_hp_hz` so the flight's steady climb or drop is not resisted. The
+passive damper stays in the model: with the actuator off it is a passive
+suspension.
+
 Earlier prototypes with a stiff servo tracking a low-passed height
 (experiments/seat_lift_prototype_{1,2}.patch) fought the chair arm's
 servo; a spring with no servo in the loop cannot.
@@ -54,6 +64,8 @@ def default_config() -> ml_collections.ConfigDict:
   c.damping_ratio = 0.6  # of critical, relative (seat against chair)
   c.stroke = 0.1  # m, either way from mid stroke
   c.force_max = 2000.0  # N, the levelling actuator's range (0 .. max)
+  c.skyhook = 0.0  # N s/m on the seat's world vertical velocity; 0: passive
+  c.skyhook_hp_hz = 0.3  # Hz, high-pass on that velocity
   return c
 
 
@@ -61,9 +73,12 @@ def check(c) -> None:
   for name in ("natural_hz", "stroke", "force_max"):
     if not float(c[name]) > 0:
       raise ValueError(f"chair.suspension.{name}={c[name]}: use a value > 0")
-  if float(c.damping_ratio) < 0:
-    raise ValueError(f"chair.suspension.damping_ratio={c.damping_ratio}:"
-                     " use a value >= 0")
+  for name in ("damping_ratio", "skyhook"):
+    if not float(c[name]) >= 0:
+      raise ValueError(f"chair.suspension.{name}={c[name]}: use a value >= 0")
+  if not float(c.skyhook_hp_hz) > 0:
+    raise ValueError(f"chair.suspension.skyhook_hp_hz={c.skyhook_hp_hz}:"
+                     " use a value > 0")
 
 
 def spring(c, sprung_mass: float) -> tuple[float, float]:
@@ -131,6 +146,27 @@ def leveling_force(sprung_mass, trunk_rot, arm_angle, xp=jp):
   axis_z = (trunk_rot[2, 0] * xp.sin(arm_angle)
             + trunk_rot[2, 2] * xp.cos(arm_angle))
   return sprung_mass * G * xp.maximum(axis_z, 0.0)
+
+
+def seat_velocity_step(c, seat_z, prev_z, v_low, dt, started):
+  """The seat's vertical velocity (m/s) from two heights `dt` s apart,
+  high-passed (`skyhook_hp_hz`): returns (high-passed, new low-passed
+  state). `started` False (the episode's first step): the velocity is 0."""
+  v = jp.where(started, (seat_z - prev_z) / dt, 0.0)
+  alpha = 1.0 - math.exp(-2.0 * math.pi * float(c.skyhook_hp_hz) * dt)
+  v_low = v_low + alpha * (v - v_low)
+  return v - v_low, v_low
+
+
+def active_force(c, leveling, seat_velocity_hp, stroke_rate,
+                 passive_damping):
+  """N along the slide: the levelling force, and with `skyhook` the passive
+  damper cancelled (`passive_damping` N s/m times the slide's rate, m/s)
+  and the seat's high-passed world velocity damped."""
+  if not c.skyhook > 0:
+    return leveling
+  return (leveling + passive_damping * stroke_rate
+          - c.skyhook * seat_velocity_hp)
 
 
 def set_leveling(model, data, ids, structure_kg: float) -> None:

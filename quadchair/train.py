@@ -47,6 +47,7 @@ from quadchair import stairs  # pylint: disable=wrong-import-position
 # a policy under a new chair rule or seat suspension (a saved env state that
 # no longer fits restarts the envs).
 CHAIR_RULE = ("env.chair.tilt_leveling", "env.chair.pitch_filter_tau",
+              "env.chair.tilt_skyhook", "env.chair.recline",
               "env.chair.suspension.")
 RESUMABLE_CHANGES = ("ppo.num_timesteps", "train.", "env.mujoco_threads",
                      "ppo.batch_size", "ppo.num_minibatches", "cpu.",

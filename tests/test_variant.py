@@ -146,7 +146,7 @@ def test_a_policy_action_sets_the_same_pd_targets():
   data = state.pipeline_state
   ctrl, _ = env.control(state.info, data.xpos[env.ids.trunk],
                         data.xmat[env.ids.trunk], action,
-                        data.qpos[env.ids.chair_qpos[0]])
+                        chair.feedback(data, env.chair_plant))
   ctrl = np.asarray(ctrl)
   sim_ctrl = layout.to_variant_ctrl(ctrl)
   for i in range(model.nu):

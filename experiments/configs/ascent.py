@@ -14,13 +14,16 @@ each measured in experiments/learnability.md:
 - the spline TG (the authors' code's alternative to the paper's sine: a
   gentler touch-down) and one shared frequency offset (per-leg noise drifts
   the trot's phases apart);
-- the seat reclines 20 deg while walking, lifting the footrest and the
-  passenger's feet over the first treads (static clearance at 12 cm, level
-  trunk: -0.082 m -> +0.061 m), and the seat-tilt joint holds that posture
-  against the pitch the arm leaves (`chair.tilt_leveling`,
-  experiments/seat_level.md; the shipped policies were trained before it),
-  and the seat rides a soft, levelled spring (`chair.suspension`, 0.5 Hz,
-  +-10 cm: experiments/seat_suspension.md);
+- the seat reclines while walking, lifting the footrest and the
+  passenger's feet over the first treads (20 deg: static clearance at
+  12 cm, level trunk, -0.082 m -> +0.061 m; 11.5 deg since the seat rides
+  15 cm higher on its spring, experiments/seat_active.md), and the
+  seat-tilt joint holds that posture against the pitch the arm leaves
+  (`chair.tilt_leveling`, experiments/seat_level.md) as a skyhook
+  (`chair.tilt_skyhook`); the seat rides a levelled spring, 0.8 Hz, +-15
+  cm, whose actuator damps the seat's own vertical velocity
+  (`chair.suspension`, experiments/seat_suspension.md and
+  experiments/seat_active.md);
 - training only: a chair, passenger or trunk touch is penalised instead of
   ending the episode (evaluation still counts it as a failure), and the top
   level's riser jitter only goes down (the chair clears 12 cm, not 14);
@@ -41,9 +44,13 @@ def get_config():
   env = c.env
   env.gait.shape = "spline"
   env.gait.frequency_mode = "shared"
-  env.chair.recline = 0.35  # rad, seat tilted back while walking
+  env.chair.recline = 0.2  # rad, seat tilted back while walking
   env.chair.tilt_leveling = True
+  env.chair.tilt_skyhook = 1000.0  # N m s/rad
   env.chair.suspension.enabled = True
+  env.chair.suspension.natural_hz = 0.8
+  env.chair.suspension.stroke = 0.15  # m
+  env.chair.suspension.skyhook = 300.0  # N s/m
   env.termination.touch = False  # training only: see the reward's touch
   env.reward = rewards.default_config("shaped")
   env.reward.scales.touch = -1000.0  # per second of touching
