@@ -165,10 +165,11 @@ def rig_tables(freqs) -> str:
         f"{r['seat_pitch'] / r['mount_pitch']:.3f}" for r in row) + " |")
   lines += ["", "| mount heave +-2 cm, Hz | seat / mount vertical"
             " acceleration: 0.5 Hz passive (shipped) | 0.8 Hz passive |"
-            " 0.8 Hz skyhook 300 N s/m |", "| --- | --- | --- | --- |"]
+            " 0.8 Hz skyhook 200 N s/m (presets) | 0.8 Hz skyhook 300 |",
+            "| --- | --- | --- | --- | --- |"]
   for hz in freqs:
     cfgs = (spring_config(0.0, 0.5, 0.1), spring_config(0.0),
-            spring_config(300.0))
+            spring_config(200.0), spring_config(300.0))
     row = [rig_run(0.0, s, heave=(0.02, hz)) for s in cfgs]
     lines.append(f"| {hz:g} | " + " | ".join(
         f"{r['seat_z'] / r['mount_z']:.3f}" for r in row) + " |")
@@ -182,13 +183,16 @@ TILT = (("chair.tilt_skyhook", "1000"),)
 SPRING = TILT + (("chair.suspension.natural_hz", "0.8"),
                  ("chair.suspension.stroke", "0.15"))
 SKYHOOK = SPRING + (("chair.suspension.skyhook", "300"),)
+RECLINED = SKYHOOK + (("chair.recline", "0.2"),)
 SETTINGS = {
     "shipped chair": (),
     "+ tilt skyhook 1000 N m s/rad": TILT,
     "+ spring 0.8 Hz, +-15 cm": SPRING,
     "+ suspension skyhook 300 N s/m": SKYHOOK,
-    "+ recline 11.5 deg (presets)": SKYHOOK + (("chair.recline", "0.2"),),
-    "tilt and suspension skyhook on the shipped spring": TILT + (
+    "+ recline 11.5 deg": RECLINED,
+    "+ suspension skyhook 200 instead (presets)": RECLINED + (
+        ("chair.suspension.skyhook", "200"),),
+    "tilt and suspension skyhook 300 on the shipped spring": TILT + (
         ("chair.suspension.skyhook", "300"),),
 }
 SHIPPED = (("chair.recline", "0.35"), ("chair.tilt_leveling", "True"),

@@ -31,7 +31,7 @@ def test_the_suspension_skyhook_isolates_better_than_its_passive_damper(hz):
   heave = (0.02, hz)
   passive = seat_active.rig_run(0.0, seat_active.spring_config(0.0),
                                 heave=heave)
-  sky = seat_active.rig_run(0.0, seat_active.spring_config(300.0),
+  sky = seat_active.rig_run(0.0, seat_active.spring_config(200.0),
                             heave=heave)
   # The passive 0.8 Hz, 0.6-critical spring: the textbook transmissibility.
   w, zeta = hz / 0.8, 0.6
@@ -42,19 +42,24 @@ def test_the_suspension_skyhook_isolates_better_than_its_passive_damper(hz):
   assert sky["seat_z"] < 0.3 * passive["seat_z"]
 
 
-def test_the_skyhook_damps_the_springs_resonance():
-  sky = seat_active.rig_run(0.0, seat_active.spring_config(300.0),
+@pytest.mark.parametrize("skyhook", [200.0, 300.0])
+def test_the_skyhook_damps_the_springs_resonance(skyhook):
+  sky = seat_active.rig_run(0.0, seat_active.spring_config(skyhook),
                             heave=(0.02, 0.8))
-  assert sky["seat_z"] / sky["mount_z"] < 1.3
+  # A pure skyhook damper of ratio zeta = c / (2 m w) passes 1 / (2 zeta)
+  # at the natural frequency (an undamped spring: without bound).
+  zeta = skyhook / (2 * 65.0 * 2 * math.pi * 0.8)
+  assert sky["seat_z"] / sky["mount_z"] == pytest.approx(1 / (2 * zeta),
+                                                         rel=0.15)
 
 
 def test_a_steady_climb_leaves_the_seat_at_mid_stroke():
-  c = seat_active.spring_config(300.0)
+  c = seat_active.spring_config(200.0)
   climb = seat_active.rig_run(0.0, c, ramp=0.2, seconds=5.0)  # 0.2 m/s up
   assert abs(climb["stroke_end"]) < 0.002
   c.skyhook_hp_hz = 0.01  # a skyhook on the whole velocity resists the rise
   sags = seat_active.rig_run(0.0, c, ramp=0.2, seconds=5.0)
-  assert sags["stroke_end"] < -0.02
+  assert sags["stroke_end"] < -0.01
 
 
 def test_the_seat_velocity_is_high_passed():
@@ -141,7 +146,7 @@ def test_the_env_drives_the_active_seat_from_its_measurements():
   cfg = tiny_config()
   ch = cfg.env.chair
   ch.recline, ch.tilt_leveling, ch.tilt_skyhook = 0.35, True, 1000.0
-  ch.suspension.enabled, ch.suspension.skyhook = True, 300.0
+  ch.suspension.enabled, ch.suspension.skyhook = True, 200.0
   sim = cpu_sim.CpuSim(cfg.env)
   sim.reset(jax.random.PRNGKey(0), overrides={"mass": 57.0})
   m, d, ids, env = sim.model, sim.data, sim.env.ids, sim.env
@@ -162,7 +167,7 @@ def test_the_env_drives_the_active_seat_from_its_measurements():
   sprung = suspension.structure_mass(m, ids.seat_body, ids.passenger) + 57.0
   axis_z = d.xaxis[slide.id][2]  # the arm at 0 after the reset
   force = (sprung * suspension.G * axis_z + m.dof_damping[p.slide_dof] * 0.2
-           - 300.0 * (v - low))
+           - 200.0 * (v - low))
   assert float(ctrl[ids.suspension_act]) == pytest.approx(force, rel=1e-3)
   assert float(updates["seat_v_low"]) == pytest.approx(low, rel=1e-4)
   pitch = math.asin(rot[2, 0])  # nose-up

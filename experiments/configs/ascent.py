@@ -50,7 +50,7 @@ def get_config():
   env.chair.suspension.enabled = True
   env.chair.suspension.natural_hz = 0.8
   env.chair.suspension.stroke = 0.15  # m
-  env.chair.suspension.skyhook = 300.0  # N s/m
+  env.chair.suspension.skyhook = 200.0  # N s/m
   env.termination.touch = False  # training only: see the reward's touch
   env.reward = rewards.default_config("shaped")
   env.reward.scales.touch = -1000.0  # per second of touching
