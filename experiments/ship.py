@@ -99,6 +99,27 @@ def _override(text: str) -> tuple[str, str]:
   return key, value
 
 
+def _untrained(env_cfg: dict, extra) -> list:
+  """The overrides that differ from the trained env config (a key it lacks
+  included): what the card names as set for evaluation only."""
+  def same(trained, raw):
+    if isinstance(trained, bool) or raw in ("True", "False"):
+      return str(trained) == raw
+    try:
+      return float(trained) == float(raw)
+    except (TypeError, ValueError):
+      return str(trained) == raw
+
+  out = []
+  for key, raw in extra:
+    node = env_cfg
+    for part in key.split("."):
+      node = node.get(part) if isinstance(node, dict) else None
+    if node is None or not same(node, raw):
+      out.append((key, raw))
+  return out
+
+
 def ci_cell(risers) -> dict | None:
   """The highest riser whose every evaluated episode reached the goal: the
   scenario CI replays (its first CI_SEEDS seeds) to check the shipped
@@ -231,6 +252,7 @@ def ship(task, workdir, args) -> str:
   (out / "eval.json").write_text(json.dumps(reports, indent=1,
                                             default=float))
   cfg = meta["config"]
+  untrained = _untrained(cfg["env"], extra)
   lines = [
       f"# {task} policy",
       "",
@@ -249,9 +271,9 @@ def ship(task, workdir, args) -> str:
       "",
       "Evaluated in C MuJoCo (`quadchair.evaluate`, deterministic actions,"
       " seeds 0..N-1) at full difficulty and per riser and passenger"
-      + (", with " + ", ".join(f"`env.{k}={v}`" for k, v in extra)
+      + (", with " + ", ".join(f"`env.{k}={v}`" for k, v in untrained)
          + " (set for evaluation: the policy was trained without it)"
-         if extra else "") + ":",
+         if untrained else "") + ":",
       "",
       HEADER,
       _row("full difficulty", full),

@@ -16,3 +16,12 @@ def test_a_fine_tune_names_the_policy_and_steps_it_started_from(zero_policy):
   assert gone == {"path": "no/such/policy", "env_steps": None}
   assert ship._steps(None) == "an unrecorded number of"
   assert ship._steps(1234567) == "1,234,567"
+
+
+def test_the_card_names_only_the_overrides_the_policy_was_not_trained_with():
+  env = {"chair": {"recline": 0.2, "tilt_leveling": True,
+                   "suspension": {"skyhook": 200.0}}}
+  extra = (("chair.recline", "0.2"), ("chair.tilt_leveling", "True"),
+           ("chair.suspension.skyhook", "300"), ("chair.tilt_skyhook", "1000"))
+  assert ship._untrained(env, extra) == [("chair.suspension.skyhook", "300"),
+                                         ("chair.tilt_skyhook", "1000")]
