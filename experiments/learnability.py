@@ -394,7 +394,8 @@ def static_pose(probe: Probe, riser, pitch_deg):
   q[3:7] = pitched_quat(start.yaw, pitch)
   q[env.ids.chair_qpos] = np.asarray(
       chair.targets(cfg.chair, pitch, pitch, cfg.task == "descent",
-                    np.clip(pitch, 0.0, cfg.chair.arm_max)))
+                    chair.Feedback(np.clip(pitch, 0.0, cfg.chair.arm_max),
+                                   0.0, 0.0, 0.0, 0.0), env.chair_plant))
 
   def at(x):
     xy = np.array([x, start.y], np.float32)

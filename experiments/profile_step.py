@@ -24,6 +24,7 @@ import jax  # pylint: disable=wrong-import-position
 import jax.numpy as jp  # pylint: disable=wrong-import-position
 from mujoco import mjx  # pylint: disable=wrong-import-position
 
+from quadchair import chair  # pylint: disable=wrong-import-position
 from quadchair import curriculum  # pylint: disable=wrong-import-position
 from quadchair import env as env_lib  # pylint: disable=wrong-import-position
 from quadchair import sensors  # pylint: disable=wrong-import-position
@@ -77,7 +78,7 @@ def pieces(e: env_lib.StairEnv):
     d = s.pipeline_state
     def once(info, _):
       ctrl, upd = e.control(info, d.xpos[trunk], d.xmat[trunk], a,
-                            d.qpos[e.ids.chair_qpos[0]])
+                            chair.feedback(d, e.chair_plant))
       return {**info, **upd}, ctrl
     return jax.lax.scan(once, s.info, None, length=n_tg)
 
@@ -162,7 +163,7 @@ def build(physics_model: str, batch: int, warmup: int):
   ctrl = jax.vmap(lambda s: e.control(
       s.info, s.pipeline_state.xpos[trunk], s.pipeline_state.xmat[trunk],
       jp.zeros(e.action_size),
-      s.pipeline_state.qpos[e.ids.chair_qpos[0]])[0])(state)
+      chair.feedback(s.pipeline_state, e.chair_plant))[0])(state)
   return e, state, action, ctrl
 
 

@@ -40,6 +40,7 @@ import jax.numpy as jp
 import mujoco
 import numpy as np
 
+from quadchair import chair
 from quadchair import config
 from quadchair import constants
 from quadchair import cpu_sim
@@ -412,7 +413,8 @@ def walk_states(env, model, layout, level, seed, std, seconds, probe):
       ctrl, updates = ctl.control(
           info, np.float32(d.xpos[ids.trunk]),
           np.float32(d.xmat[ids.trunk]).reshape(3, 3), action,
-          np.float32(d.qpos[ids.chair_qpos[0]]))
+          chair.Feedback(*map(np.float32,
+                              chair.feedback(d, ctl.env.chair_plant))))
       ctrl = np.asarray(ctrl)
       d.ctrl[:] = ctrl if layout is None else layout.to_variant_ctrl(ctrl)
       for _ in range(ctl.n_sub):

@@ -8,6 +8,7 @@ from mujoco import mjx
 import numpy as np
 import pytest
 
+from quadchair import chair
 from quadchair import curriculum
 from quadchair import env as env_lib
 from quadchair import rewards
@@ -332,11 +333,12 @@ def test_foot_residuals_are_low_passed(env, fns):
   info = jax.tree_util.tree_map(lambda x: x[0], state.info)
   action = jp.zeros(env.action_size).at[:12].set(1.0)
   control = jax.jit(env.control)
+  at_rest = chair.Feedback(0.0, 0.0, 0.0, 0.0, 0.0)  # the chair's readings
   c = env.config
   alpha = 1.0 - math.exp(-c.tg_dt / c.residual_filter_s)
   full = c.gait.residual_scale
   for k in range(1, 4):
-    _, updates = control(info, jp.zeros(3), jp.eye(3), action, 0.0)
+    _, updates = control(info, jp.zeros(3), jp.eye(3), action, at_rest)
     info = {**info, **updates, "tg_step": info["tg_step"] + 1}
     np.testing.assert_allclose(np.asarray(info["residuals"]),
                                full * (1.0 - (1.0 - alpha) ** k), rtol=1e-5)
@@ -345,7 +347,7 @@ def test_foot_residuals_are_low_passed(env, fns):
   unfiltered = env_lib.StairEnv(c0)
   _, updates = jax.jit(unfiltered.control)(
       {**info, "residuals": jp.zeros((4, 3))}, jp.zeros(3), jp.eye(3), action,
-      0.0)
+      at_rest)
   np.testing.assert_allclose(np.asarray(updates["residuals"]), full)
 
 

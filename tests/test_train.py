@@ -375,8 +375,11 @@ def test_resume_accepts_new_fields_and_reward_weights(tmp_path, monkeypatch,
   assert "resume: env.chair.tilt_leveling False -> True" in (
       capsys.readouterr().out)
   reclined = config_lib.apply_overrides(cfg, [("env.chair.recline", "0.1")])
-  with pytest.raises(checkpoint.CheckpointError, match="recline"):
-    open_workdir(work, reclined, resume=True)
+  open_workdir(work, reclined, resume=True)
+  assert "resume: env.chair.recline 0.0 -> 0.1" in capsys.readouterr().out
+  shorter = config_lib.apply_overrides(cfg, [("env.chair.arm_max", "0.5")])
+  with pytest.raises(checkpoint.CheckpointError, match="arm_max"):
+    open_workdir(work, shorter, resume=True)
 
 
 @pytest.mark.slow
