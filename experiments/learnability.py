@@ -394,8 +394,9 @@ def static_pose(probe: Probe, riser, pitch_deg):
   q[3:7] = pitched_quat(start.yaw, pitch)
   q[env.ids.chair_qpos] = np.asarray(
       chair.targets(cfg.chair, pitch, pitch, cfg.task == "descent",
-                    chair.Feedback(np.clip(pitch, 0.0, cfg.chair.arm_max),
-                                   0.0, 0.0, 0.0, 0.0), env.chair_plant))
+                    chair.Feedback.at_rest(
+                        np.clip(pitch, 0.0, cfg.chair.arm_max)),
+                    env.chair_plant))
 
   def at(x):
     xy = np.array([x, start.y], np.float32)

@@ -105,6 +105,11 @@ class Feedback(NamedTuple):
   seat_z: Any  # m, the seat body's height (xpos: one physics step behind)
   stroke_rate: Any  # m/s, the suspension slide's rate (0 without one)
 
+  @classmethod
+  def at_rest(cls, arm_angle) -> "Feedback":
+    """The arm at `arm_angle` (rad), nothing moving."""
+    return cls(arm_angle, 0.0, 0.0, 0.0, 0.0)
+
 
 def plant(model: mujoco.MjModel, seat_body: int) -> Plant:
   joint = model.joint

@@ -442,25 +442,28 @@ class StairEnv:
         chair.targets(c.chair, pitch_f, pitch, self._descent, fb,
                       self.chair_plant)
     )
-    sc = c.chair.suspension
-    seat_v, seat_v_low = suspension.seat_velocity_step(
-        sc, fb.seat_z, info["seat_z"], info["seat_v_low"], c.tg_dt,
-        info["tg_step"] > 0)
+    updates = {}
     if ids.suspension_act >= 0:
-      leveling = suspension.leveling_force(
+      sc = c.chair.suspension
+      force = suspension.leveling_force(
           self._sprung_structure + info["mass"], rot, fb.arm_angle)
-      ctrl = ctrl.at[ids.suspension_act].set(suspension.active_force(
-          sc, leveling, seat_v, fb.stroke_rate, self._slide_damping))
-    updates = {
+      if sc.skyhook > 0:
+        seat_v, seat_v_low = suspension.seat_velocity_step(
+            sc, fb.seat_z, info["seat_z"], info["seat_v_low"], c.tg_dt,
+            info["tg_step"] > 0)
+        force = suspension.active_force(sc, force, seat_v, fb.stroke_rate,
+                                        self._slide_damping)
+        updates["seat_z"] = jp.asarray(fb.seat_z, jp.float32)
+        updates["seat_v_low"] = jp.asarray(seat_v_low, jp.float32)
+      ctrl = ctrl.at[ids.suspension_act].set(force)
+    updates.update({
         "phase": gs.new_phase,
         "residuals": residuals,
         "targets": targets,
         "frequency": gs.frequency,
         "twist": twist,
         "pitch_filtered": pitch_f,
-        "seat_z": jp.asarray(fb.seat_z, jp.float32),
-        "seat_v_low": jp.asarray(seat_v_low, jp.float32),
-    }
+    })
     return ctrl, updates
 
   def observe(self, info, readings: sensors.Readings):
@@ -754,7 +757,8 @@ class StairEnv:
         "twist": jp.array([self._travel_sign, 0.0]),
         "pitch_filtered": pitch,
         # The seat's height and low-passed vertical velocity (m, m/s) for
-        # the suspension's skyhook; the first control step fills them.
+        # the suspension's skyhook (`control` updates them where it is on);
+        # the first control step fills them.
         "seat_z": jp.zeros(()),
         "seat_v_low": jp.zeros(()),
         "prev_action": jp.zeros(self._action_size),

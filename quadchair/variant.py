@@ -82,15 +82,13 @@ def held_joints(chair_cfg, descent: bool,
   suspension shares its body (`weld` fixes a body whole).
   """
   pitches = (-1.0, 0.0, chair_cfg.arm_max, 1.0)  # rad
-
-  def at_rest(arm):  # no rates (the tilt's skyhook term, if on, is 0)
-    return chair.Feedback(arm, 0.0, 0.0, 0.0, 0.0)
-
+  # No rates: the tilt's skyhook term, if on, is 0.
   at_rest_cfg = chair_cfg.copy_and_resolve_references()
   at_rest_cfg.tilt_skyhook = 0.0
   corners = np.stack([
       np.asarray(chair.targets(at_rest_cfg, f, p, descent,
-                               at_rest(np.clip(f, 0.0, chair_cfg.arm_max))),
+                               chair.Feedback.at_rest(
+                                   np.clip(f, 0.0, chair_cfg.arm_max))),
                  float)
       for f in pitches for p in pitches
   ])

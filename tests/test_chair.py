@@ -18,10 +18,6 @@ def model():
   return m
 
 
-def feedback(arm, carrier_rate=0.0, tilt_rate=0.0):
-  return chair.Feedback(arm, carrier_rate, tilt_rate, 0.0, 0.0)
-
-
 def seat_pitch_up(m, trunk_pitch_up, chair_q):
   """Nose-up pitch (rad) of the seat site, trunk pitched about world y."""
   d = mujoco.MjData(m)
@@ -48,13 +44,13 @@ def test_tilt_levelling_holds_the_seat_at_its_recline(model, descent,
   c.tilt_leveling = True
   pitch, filtered, arm = (math.radians(x)
                           for x in (pitch_deg, filtered_deg, arm_deg))
-  q = np.array(chair.targets(c, filtered, pitch, descent, feedback(arm)))
+  q = np.array(chair.targets(c, filtered, pitch, descent, chair.Feedback.at_rest(arm)))
   assert q[0] == pytest.approx(np.clip(filtered, 0.0, c.arm_max))
   assert -chair.TILT_MAX <= q[3] <= 0.0
   q[0] = arm  # the arm where it is (lagging its target), the tilt at target
   assert seat_pitch_up(model, pitch, q) == pytest.approx(c.recline, abs=1e-5)
   c.tilt_leveling = False  # the arm alone: its lag tilts the seat
-  q = np.array(chair.targets(c, filtered, pitch, descent, feedback(arm)))
+  q = np.array(chair.targets(c, filtered, pitch, descent, chair.Feedback.at_rest(arm)))
   assert q[3] == pytest.approx(-c.recline)
   q[0] = arm
   facing = -1.0 if descent else 1.0
@@ -67,8 +63,8 @@ def test_tilt_levelling_stops_at_the_joints_range():
   c.recline = 0.35
   c.tilt_leveling = True
   # Nose down 34 deg: holding the recline would tilt back 54, past 45.
-  q = np.asarray(chair.targets(c, 0.0, -0.6, False, feedback(0.0)))
+  q = np.asarray(chair.targets(c, 0.0, -0.6, False, chair.Feedback.at_rest(0.0)))
   assert q[3] == pytest.approx(-chair.TILT_MAX)
   # Nose up 34 deg with the arm still down: the seat can only come level.
-  q = np.asarray(chair.targets(c, 0.0, 0.6, False, feedback(0.0)))
+  q = np.asarray(chair.targets(c, 0.0, 0.6, False, chair.Feedback.at_rest(0.0)))
   assert q[3] == pytest.approx(0.0)

@@ -333,7 +333,7 @@ def test_foot_residuals_are_low_passed(env, fns):
   info = jax.tree_util.tree_map(lambda x: x[0], state.info)
   action = jp.zeros(env.action_size).at[:12].set(1.0)
   control = jax.jit(env.control)
-  at_rest = chair.Feedback(0.0, 0.0, 0.0, 0.0, 0.0)  # the chair's readings
+  at_rest = chair.Feedback.at_rest(0.0)  # the chair's readings
   c = env.config
   alpha = 1.0 - math.exp(-c.tg_dt / c.residual_filter_s)
   full = c.gait.residual_scale
