@@ -118,7 +118,7 @@ def wheels(mass: float) -> tuple[dict, dict]:
   for _ in range(int(round(WHEELS_S / dt))):
     steer, speed = drive.step(np.array([trip.CRUISE, 0.0, 0.0]), dt)
     wheeled.drive_targets(t.data, t.ids, t.geom, steer, speed)
-    t.rec.step()
+    t.step()
   t.rec.weigh()
   samples = t.rec.samples["wheels"]
   a = int(round(TRACK_S / dt))
@@ -129,7 +129,7 @@ def wheels(mass: float) -> tuple[dict, dict]:
 def walking(mass: float) -> tuple[dict, dict]:
   """(window after the ramp, fall info) of the open-loop TG walking."""
   t = _trip(mass)
-  t.place_walking(t.walk_start_x)
+  t.place_walking(t.course.walk_start_x)
   _record_damping(t)
   t.rec.begin("walking")
   climber = trip.Climber(t.env)

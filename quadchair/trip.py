@@ -379,7 +379,12 @@ def _seat_comfort(samples: dict, dt: float) -> dict:
 
 
 class Recorder:
-  """Steps the physics and records what the report needs, per phase."""
+  """Steps the physics and records what the report needs, per phase.
+
+  It writes no control: the trip's own phases and the stair policy's
+  controller each set every actuator before a step (the climb's seat is the
+  env's, active where the config says so).
+  """
 
   def __init__(self, model, data, ids, fps=0.0, width=480, height=360):
     self.model, self.data, self.ids = model, data, ids
@@ -389,8 +394,6 @@ class Recorder:
     self._seat = comfort.SeatProbe(model)
     comfort.check_rate(1.0 / self.dt)  # ComfortError, a ValueError
     self._act_dof = model.jnt_dofadr[model.actuator_trnid[:, 0]]
-    self._sprung = suspension.structure_mass(model, ids.seat_body,
-                                             ids.passenger)
     self._groups = [actuator_groups(ids)[g] for g in GROUPS]
     self.phase = None
     self.samples = {}
@@ -408,13 +411,9 @@ class Recorder:
     self.phase = phase
     self.samples[phase] = {k: [] for k in _SAMPLE_KEYS}
 
-  def level(self):
-    """The seat suspension's levelling force, where there is one."""
-    suspension.set_leveling(self.model, self.data, self.ids, self._sprung)
-
   def step(self):
+    """One physics step, recorded; the controls are the caller's."""
     m, d = self.model, self.data
-    self.level()
     mujoco.mj_step(m, d)
     self.time += self.dt
     s = self.samples[self.phase]
@@ -528,7 +527,7 @@ class Climber:
 
 
 # ---------------------------------------------------------------------------
-# The trip
+# The trip: its plan, its phases on wheels, its transforms, the state machine
 # ---------------------------------------------------------------------------
 
 
@@ -536,127 +535,104 @@ class TripFailure(Exception):
   """A phase that could not complete; the message says which and why."""
 
 
-class Trip:
-  """The state machine of one trip; `run()` returns the report dict.
+def trunk_tilt(data, trunk: int) -> float:
+  """The trunk's tilt from upright (rad)."""
+  rot = data.xmat[trunk].reshape(3, 3)
+  return math.acos(max(-1.0, min(1.0, rot[2, 2])))
 
-  The phases are public so that tests can run some of them: `reset()`
-  puts the robot on its wheels at the start; `place_walking(x)` stands it
-  in the walking stance at plan position x instead.
-  """
 
-  def __init__(self, cfg: TripConfig, policy: Policy | None = None,
-               env_cfg=None):
-    self.cfg = cfg
-    self.policy = policy
-    self.descent = cfg.task == "descent"
-    env_cfg = env_config(cfg.task, cfg.spec, env_cfg)
-    self.env = env_lib.StairEnv(env_cfg)
-    self.model = copy.deepcopy(self.env.mj_model)
-    self.data = mujoco.MjData(self.model)
-    self.ids = self.env.ids
-    self.built = self.env.built
-    self.geom = wheeled.WheelGeometry.from_model(self.model)
-    self.stance = self.env.stance
-    self.shift = wheeled.walk_shift(self.geom, self.stance)
-    self.contacts = wheeled.LegContacts(self.model)
-    self._scan_dirs = scan_directions()
-    self._wheel_q, self._wheel_v = wheeled.joint_addresses(
-        self.model, constants.WHEEL_JOINTS)
-    self.rec = Recorder(self.model, self.data, self.ids, cfg.fps, cfg.width,
-                        cfg.height)
-    self._climber = None
-    self._walk_feet = None  # toes (trunk frame) when the climb has settled
-    self.events = {}
-    self.transitions = {}
-    cc = env_cfg.curriculum
-    last = len(curriculum.goal_distances(cc)) - 1
-    self.goal_index = last if cfg.climb_goal_index is None else (
-        cfg.climb_goal_index)
-    if not 0 <= self.goal_index <= last:
-      raise TripError(f"climb_goal_index must lie in [0, {last}]")
-    self.riser = cfg.spec.riser
-    # The travel direction along x, the stairs' start, the trip's ends.
-    self.travel = -1.0 if self.descent else 1.0
+@dataclasses.dataclass(frozen=True)
+class Course:
+  """The trip's plan along x (m); the robot faces +x throughout."""
+
+  travel: float  # +1 ascent, -1 descent (driven and walked backwards)
+  start_x: float
+  goal_x: float
+  stair_x: float  # the stairs' start: first riser (ascent), top edge
+  walk_start_x: float  # the stair policy's start, in the walking stance
+  # Distance before stair_x of the wheeled stop from which the walking
+  # transition (which moves the trunk by the walk shift) ends at
+  # walk_start_x.
+  stop_standoff: float
+  climb_goal_x: float  # the env's goal for the climb
+
+  @classmethod
+  def plan(cls, cfg: TripConfig, env: env_lib.StairEnv, goal_index: int,
+           shift: float) -> "Course":
     spec = cfg.spec
+    descent = cfg.task == "descent"
+    travel = -1.0 if descent else 1.0
     x_land = (spec.num_steps - 1) * spec.tread
-    lo, hi = -spec.floor_length + cfg.margin, x_land + (
-        spec.landing_length - cfg.margin)
-    self.start_x, self.goal_x = (hi, lo) if self.descent else (lo, hi)
-    self.stair_x = x_land if self.descent else 0.0
-    # The policy's start (the walking stance), and where the wheeled stop
-    # must be for the walking transition to end there.
-    self.walk_start_x = float(self.built.start(cfg.task).x)
-    self.walk_standoff = abs(self.walk_start_x - self.stair_x)
-    self.stop_standoff = self.walk_standoff + self.travel * self.shift
-    self.climb_goal_x = float(self.env.goal_center(self.goal_index)[0])
+    lo = -spec.floor_length + cfg.margin
+    hi = x_land + spec.landing_length - cfg.margin
+    stair_x = x_land if descent else 0.0
+    walk_start_x = float(env.built.start(cfg.task).x)
+    return cls(
+        travel=travel,
+        start_x=hi if descent else lo,
+        goal_x=lo if descent else hi,
+        stair_x=stair_x,
+        walk_start_x=walk_start_x,
+        stop_standoff=abs(walk_start_x - stair_x) + travel * shift,
+        climb_goal_x=float(env.goal_center(goal_index)[0]),
+    )
 
-  # -- helpers --------------------------------------------------------------
+  def to_stairs(self, x: float) -> float:
+    """From x to the stairs' start along the travel direction (m)."""
+    return self.travel * (self.stair_x - x)
 
-  def floor_z(self, x: float) -> float:
-    return float(self.built.surface_height(x, 0.0, self.riser))
+  def to_goal(self, x: float) -> float:
+    return self.travel * (self.goal_x - x)
 
-  def _set_scene(self):
-    m, d = self.model, self.data
-    scene.set_passenger_mass(m, self.ids, self.cfg.mass)
-    d.mocap_pos[:] = np.asarray(self.env.mocap_pos(
-        jp.float32(self.riser), jp.int32(self.goal_index)))
+  def stop_target_x(self) -> float:
+    return self.stair_x - self.travel * self.stop_standoff
 
-  def reset(self):
-    """On the wheels at the start, at rest (the settling is not recorded)."""
-    m, d = self.model, self.data
-    m.body_mass[:] = self.env.mj_model.body_mass
-    m.body_inertia[:] = self.env.mj_model.body_inertia
-    noise = np.random.default_rng(self.cfg.seed).uniform(-1.0, 1.0, 3)
-    dx, dy, dyaw = noise * np.asarray(self.cfg.start_noise)
-    x = self.start_x + dx
-    wheeled.place_on_wheels(m, d, self.ids, self.geom, (x, dy),
-                            math.radians(dyaw), self.floor_z(x),
-                            self.descent)
-    self._set_scene()
-    mujoco.mj_forward(m, d)
-    hold = d.qpos[self._wheel_q].copy()
-    for _ in range(int(round(START_SETTLE_S / self.rec.dt))):
-      wheeled.set_wheels(d, self.ids, wheeled.hold_speed(
-          d.qpos[self._wheel_q], hold))
-      self.rec.level()
-      mujoco.mj_step(m, d)
-    d.time = 0.0
 
-  def place_walking(self, x: float, settle_s: float = START_SETTLE_S):
-    """In the env's walking stance at plan position `x`, at rest."""
-    m, d = self.model, self.data
-    self._walk_feet = None
-    m.body_mass[:] = self.env.mj_model.body_mass
-    m.body_inertia[:] = self.env.mj_model.body_inertia
-    mujoco.mj_resetData(m, d)
-    q = np.asarray(self.env.start_qpos(jax.random.PRNGKey(0),
-                                       jp.float32(self.riser)))
-    d.qpos[:] = q
-    d.qpos[0], d.qpos[1] = x, 0.0
-    d.qpos[2] = self.floor_z(x) + self.env.stand_height
-    d.qpos[3:7] = (1.0, 0.0, 0.0, 0.0)
-    d.ctrl[:] = 0.0
-    wheeled.set_legs(d, self.ids, wheeled.walk_leg_angles(self.stance))
-    wheeled.set_chair(d, self.ids, self.chair())
-    self._set_scene()
-    mujoco.mj_forward(m, d)
-    for _ in range(int(round(settle_s / self.rec.dt))):
-      self.rec.level()
-      mujoco.mj_step(m, d)
-    d.time = 0.0
+class StairFinder:
+  """The drive's target to the stairs: metres left before the stop (None
+  keeps the current estimate), from the LiDAR where it sees the stairs,
+  else from the map once within braking distance. Writes what it saw into
+  `events`."""
 
-  def chair(self):
-    return wheeled.chair_pose("ride", self.descent)
+  def __init__(self, model, data, ids, course: Course, events: dict):
+    self.model, self.data, self.ids = model, data, ids
+    self.course, self.events = course, events
+    self._dirs = scan_directions()
 
-  def com_x(self) -> float:
-    """The robot's centre of mass ahead of the trunk origin (m)."""
-    return wheeled.com_x(self.model, self.data, self.ids.trunk)
+  def __call__(self):
+    d, ev, course = self.data, self.events, self.course
+    seen = detect_stairs(
+        lidar_scan(self.model, d, self.ids, self._dirs),
+        d.xpos[self.ids.trunk].copy(), np.array([course.travel, 0.0]),
+        up=course.travel > 0)
+    true = course.to_stairs(float(d.xpos[self.ids.trunk][0]))
+    if seen is not None:
+      if "lidar_first_seen_m" not in ev:
+        ev["lidar_first_seen_m"] = seen
+        ev["lidar_first_seen_true_m"] = true
+      ev["lidar_last_m"], ev["lidar_last_true_m"] = seen, true
+      ev["stop_source"] = "lidar"
+      return seen - course.stop_standoff
+    if ev.get("stop_source") == "lidar":
+      return None
+    braking = course.stop_standoff + CRUISE**2 / (2 * BRAKE) + MAP_MARGIN
+    if true > braking:
+      return None
+    ev["stop_source"] = "map"
+    return true - course.stop_standoff
 
-  def _tilt(self) -> float:
-    rot = self.data.xmat[self.ids.trunk].reshape(3, 3)
-    return math.acos(max(-1.0, min(1.0, rot[2, 2])))
 
-  def _lane_command(self, speed: float) -> np.ndarray:
+class Wheels:
+  """The phases on wheels: cruise along the lane y = 0, brake to a stop at
+  a target, hold still. `step` is the trip's recorded physics step."""
+
+  def __init__(self, model, data, ids, geom, rec: Recorder, step,
+               travel: float):
+    self.data, self.ids, self.geom = data, ids, geom
+    self.rec, self.step, self.travel = rec, step, travel
+    self._wheel_q, _ = wheeled.joint_addresses(model, constants.WHEEL_JOINTS)
+
+  def lane_command(self, speed: float) -> np.ndarray:
     """Body twist: `speed` along +x (world) while holding y = 0, yaw = 0."""
     d = self.data
     rot = d.xmat[self.ids.trunk].reshape(3, 3)
@@ -667,17 +643,7 @@ class Trip:
                        -s * v_world[0] + c * v_world[1]])
     return np.array([v_body[0], v_body[1], -HEADING_GAIN * yaw])
 
-  def trunk_x(self) -> float:
-    return float(self.data.xpos[self.ids.trunk][0])
-
-  def map_distance(self) -> float:
-    """Trunk to the stairs' start along the travel direction (m)."""
-    return self.travel * (self.stair_x - self.trunk_x())
-
-  def _goal_remaining(self):
-    return self.travel * (self.goal_x - self.trunk_x())
-
-  def _drive(self, target):
+  def drive(self, target):
     """Drives along x; stops where the remaining distance reaches 0.
 
     `target()` is asked every SCAN_PERIOD: a float is a new estimate of the
@@ -702,50 +668,24 @@ class Trip:
       if remaining is not None and remaining <= max(STOP_TOL, coast):
         steer, w, parked = drive.park(dt)
       else:
-        steer, w = drive.step(self._lane_command(self.travel * speed), dt)
+        steer, w = drive.step(self.lane_command(self.travel * speed), dt)
         parked = False
       wheeled.drive_targets(d, self.ids, self.geom, steer, w)
-      self.rec.step()
+      self.step()
       if remaining is not None:
         remaining -= self.travel * d.qvel[0] * dt
       t += dt
-      if self._tilt() > MAX_TILT:
-        self._fail(f"tipped over on wheels in {self.rec.phase}")
+      if trunk_tilt(d, self.ids.trunk) > MAX_TILT:
+        raise TripFailure(f"tipped over on wheels in {self.rec.phase}")
       if parked and np.linalg.norm(d.qvel[:2]) < 0.02:
         break
       if t > DRIVE_MAX_S:
-        self._fail(f"{self.rec.phase} did not stop within {DRIVE_MAX_S} s")
-    self._hold(REST_S)
+        raise TripFailure(
+            f"{self.rec.phase} did not stop within {DRIVE_MAX_S} s")
+    self.hold(REST_S)
 
-  def _fail(self, reason: str):
-    raise TripFailure(reason)
-
-  def _stairs_remaining(self):
-    """Metres to drive before the stop (None: no new estimate)."""
-    d = self.data
-    pos = d.xpos[self.ids.trunk].copy()
-    seen = detect_stairs(
-        lidar_scan(self.model, d, self.ids, self._scan_dirs), pos,
-        np.array([self.travel, 0.0]), up=not self.descent)
-    true = self.map_distance()
-    ev = self.events
-    if seen is not None:
-      if "lidar_first_seen_m" not in ev:
-        ev["lidar_first_seen_m"] = seen
-        ev["lidar_first_seen_true_m"] = true
-      ev["lidar_last_m"], ev["lidar_last_true_m"] = seen, true
-      ev["stop_source"] = "lidar"
-      return seen - self.stop_standoff
-    if ev.get("stop_source") == "lidar":
-      return None
-    braking = self.stop_standoff + CRUISE**2 / (2 * BRAKE) + MAP_MARGIN
-    if true > braking:
-      return None
-    ev["stop_source"] = "map"
-    return true - self.stop_standoff
-
-  def _hold(self, seconds: float, legs=None):
-    """Holds the current leg targets and the wheels' angles."""
+  def hold(self, seconds: float, legs=None):
+    """Holds the current leg targets (or `legs`) and the wheels' angles."""
     d = self.data
     hold = d.qpos[self._wheel_q].copy()
     for _ in range(int(round(seconds / self.rec.dt))):
@@ -753,70 +693,266 @@ class Trip:
         wheeled.set_legs(d, self.ids, legs)
       wheeled.set_wheels(d, self.ids, wheeled.hold_speed(
           d.qpos[self._wheel_q], hold))
-      self.rec.step()
+      self.step()
 
-  def _transition(self, tr: wheeled.Transition, chair_from=None):
-    """Plays a walk <-> wheel transition (and moves the chair to ride)."""
+
+def play_transition(model, data, ids, rec: Recorder, step,
+                    contacts: wheeled.LegContacts, tr: wheeled.Transition,
+                    chair_ramp) -> dict:
+  """Plays a walk <-> wheel transition then REST_S at rest; returns its
+  record: duration, peak trunk roll / pitch and seat pitch, legs in
+  contact, and whether that kept wheeled's bounds."""
+  player = wheeled.TransitionPlayer(model, data, ids, tr, chair_ramp)
+  peak = np.zeros(3)
+  min_legs = 4
+  n = int(round(player.duration / rec.dt)) + 1
+  for k in range(n + int(round(REST_S / rec.dt))):
+    player.apply(min(k, n) * rec.dt)
+    step()
+    roll, pitch = wheeled.roll_pitch(data.xmat[ids.trunk])
+    seat = wheeled.roll_pitch(data.xmat[ids.seat_body])[1]
+    peak = np.maximum(peak, np.abs([roll, pitch, seat]))
+    min_legs = min(min_legs, int(np.sum(contacts.legs(data))))
+    if trunk_tilt(data, ids.trunk) > MAX_TILT:
+      raise TripFailure(f"tipped over in {rec.phase}")
+  return {
+      "duration_s": n * rec.dt,
+      "trunk_roll_peak_deg": math.degrees(peak[0]),
+      "trunk_pitch_peak_deg": math.degrees(peak[1]),
+      "seat_pitch_peak_deg": math.degrees(peak[2]),
+      "min_legs_in_contact": min_legs,
+      "within_bounds": bool(
+          max(peak[0], peak[1]) <= wheeled.TRANSITION_MAX_TILT
+          and peak[2] <= wheeled.TRANSITION_MAX_SEAT_PITCH
+          and min_legs == 4),
+  }
+
+
+class Settler:
+  """After the climb: the TG amplitude ramps to zero (stepping to a stop),
+  the robot comes to rest, and any unloaded toe is lowered until it
+  carries, so the walk-to-wheel transition starts on four planted toes."""
+
+  def __init__(self, env: env_lib.StairEnv, data, ids, rec: Recorder, step,
+               contacts: wheeled.LegContacts, travel: float):
+    self.env, self.data, self.ids = env, data, ids
+    self.rec, self.step, self.contacts = rec, step, contacts
+    self.travel = travel
+    c = env.config
+    self._n_sub = int(round(c.tg_dt / c.sim_dt))
+
+  def ramp_down(self, info, seconds: float) -> np.ndarray:
+    """The TG from the climb's last state, its amplitude fading to zero;
+    returns the last leg targets (the stance's)."""
+    env, d, c = self.env, self.data, self.env.config
+    gp = gait.GaitParams.from_config(c.gait)
+    phase = np.asarray(info["phase"])
+    freq = np.asarray(info["frequency"])
+    residuals = np.asarray(info["residuals"])
+    twist = np.asarray(info["twist"])
+    chair_now = d.ctrl[self.ids.chair_act].copy()
+    fade = wheeled.Ramp(np.ones(1), np.zeros(1), seconds)
+    legs = None
+    for k in range(int(round(seconds / c.tg_dt))):
+      phase = np.asarray(gait.advance_phase(phase, freq, c.tg_dt))
+      tg = np.asarray(gait.blend(phase, twist, self.travel, gp))
+      feet = env.stance + fade((k + 1) * c.tg_dt)[0] * (tg + residuals)
+      q = np.asarray(kinematics.inverse(feet, env.geometry)[0])
+      legs = np.stack([q[:, 0], q[:, 1], np.zeros(4), q[:, 2]], axis=-1)
+      wheeled.set_legs(d, self.ids, legs)
+      wheeled.set_wheels(d, self.ids, np.zeros(4))
+      wheeled.set_chair(d, self.ids, chair_now)
+      for _ in range(self._n_sub):
+        self.step()
+    return legs
+
+  def wait_for_rest(self):
+    """Steps (feet planted) until the trunk has been at rest for STILL_S."""
     d = self.data
-    chair_ramp = wheeled.chair_transition(
-        self.chair() if chair_from is None else chair_from, self.chair(),
-        self.descent)
-    player = wheeled.TransitionPlayer(self.model, d, self.ids, tr,
-                                      chair_ramp)
-    peak = np.zeros(3)
-    min_legs = 4
-    n = int(round(player.duration / self.rec.dt)) + 1
-    for k in range(n + int(round(REST_S / self.rec.dt))):
-      player.apply(min(k, n) * self.rec.dt)
-      self.rec.step()
-      roll, pitch = wheeled.roll_pitch(d.xmat[self.ids.trunk])
-      seat = wheeled.roll_pitch(d.xmat[self.ids.seat_body])[1]
-      peak = np.maximum(peak, np.abs([roll, pitch, seat]))
-      min_legs = min(min_legs, int(np.sum(self.contacts.legs(d))))
-      if self._tilt() > MAX_TILT:
-        self._fail(f"tipped over in {self.rec.phase}")
-    self.transitions[self.rec.phase] = {
-        "duration_s": n * self.rec.dt,
-        "trunk_roll_peak_deg": math.degrees(peak[0]),
-        "trunk_pitch_peak_deg": math.degrees(peak[1]),
-        "seat_pitch_peak_deg": math.degrees(peak[2]),
-        "min_legs_in_contact": min_legs,
-        "within_bounds": bool(
-            max(peak[0], peak[1]) <= wheeled.TRANSITION_MAX_TILT
-            and peak[2] <= wheeled.TRANSITION_MAX_SEAT_PITCH
-            and min_legs == 4),
-    }
+    still, need = 0, int(round(STILL_S / self.rec.dt))
+    for _ in range(int(round(STILL_MAX_S / self.rec.dt))):
+      at_rest = (np.linalg.norm(d.qvel[:3]) < STILL_SPEED
+                 and np.linalg.norm(d.qvel[3:6]) < STILL_SPEED)
+      still = still + 1 if at_rest else 0
+      if still >= need:
+        return
+      self.step()
+    raise TripFailure("the robot did not come to rest after the climb")
+
+  def plant(self, model, legs: np.ndarray):
+    """Lowers each toe that carries under PLANT_LOAD (four legs on a stiff
+    trunk need not all carry) from the leg targets `legs`; returns the feet
+    (trunk frame) and the leg targets that hold them."""
+    d, c = self.data, self.env.config
+    feet = self.env.stance.copy()
+    for _ in range(int(round(PLANT_MAX_S / c.tg_dt))):
+      loose = self.contacts.toe_load(model, d) < PLANT_LOAD
+      if not np.any(loose):
+        break
+      feet[loose, 2] -= PLANT_SPEED * c.tg_dt
+      legs = wheeled.walk_leg_angles(feet)
+      wheeled.set_legs(d, self.ids, legs)
+      for _ in range(self._n_sub):
+        self.step()
+    return feet, legs
+
+
+class Trip:
+  """The state machine of one trip; `run()` returns the report dict.
+
+  Each phase (PHASES) is a short public method over the parts above:
+  `Wheels` + `StairFinder` (drive, drive_goal), `play_transition` (to_walk,
+  to_wheel), `Climber` (climb), `Settler` (settle). Tests run some of them:
+  `reset()` puts the robot on its wheels at the start; `place_walking(x)`
+  stands it in the walking stance at plan position x instead.
+  """
+
+  def __init__(self, cfg: TripConfig, policy: Policy | None = None,
+               env_cfg=None):
+    self.cfg = cfg
+    self.policy = policy
+    self.descent = cfg.task == "descent"
+    env_cfg = env_config(cfg.task, cfg.spec, env_cfg)
+    self.env = env_lib.StairEnv(env_cfg)
+    self.model = copy.deepcopy(self.env.mj_model)
+    self.data = mujoco.MjData(self.model)
+    self.ids = self.env.ids
+    self.geom = wheeled.WheelGeometry.from_model(self.model)
+    self.contacts = wheeled.LegContacts(self.model)
+    self._sprung = suspension.structure_mass(self.model, self.ids.seat_body,
+                                             self.ids.passenger)
+    self.rec = Recorder(self.model, self.data, self.ids, cfg.fps, cfg.width,
+                        cfg.height)
+    last = len(curriculum.goal_distances(env_cfg.curriculum)) - 1
+    self.goal_index = last if cfg.climb_goal_index is None else (
+        cfg.climb_goal_index)
+    if not 0 <= self.goal_index <= last:
+      raise TripError(f"climb_goal_index must lie in [0, {last}]")
+    self.riser = cfg.spec.riser
+    self.course = Course.plan(
+        cfg, self.env, self.goal_index,
+        wheeled.walk_shift(self.geom, self.env.stance))
+    self.wheels = Wheels(self.model, self.data, self.ids, self.geom,
+                         self.rec, self.step, self.course.travel)
+    self.events = {}
+    self.transitions = {}
+    self._climber = None
+    self._walk_feet = None  # toes (trunk frame) when the climb has settled
+
+  # -- the robot's state and the trip's own control -------------------------
+
+  def step(self):
+    """One recorded physics step under the trip's own control: the seat
+    suspension's levelling force (where there is one) on whatever the
+    phase has set."""
+    self._level()
+    self.rec.step()
+
+  def _level(self):
+    suspension.set_leveling(self.model, self.data, self.ids, self._sprung)
+
+  def floor_z(self, x: float) -> float:
+    return float(self.env.built.surface_height(x, 0.0, self.riser))
+
+  def ride_pose(self):
+    return wheeled.chair_pose("ride", self.descent)
+
+  def com_x(self) -> float:
+    """The robot's centre of mass ahead of the trunk origin (m)."""
+    return wheeled.com_x(self.model, self.data, self.ids.trunk)
+
+  def trunk_x(self) -> float:
+    return float(self.data.xpos[self.ids.trunk][0])
+
+  def _set_scene(self):
+    m, d = self.model, self.data
+    m.body_mass[:] = self.env.mj_model.body_mass
+    m.body_inertia[:] = self.env.mj_model.body_inertia
+    scene.set_passenger_mass(m, self.ids, self.cfg.mass)
+    d.mocap_pos[:] = np.asarray(self.env.mocap_pos(
+        jp.float32(self.riser), jp.int32(self.goal_index)))
+
+  def _settle_unrecorded(self, seconds: float, before_step=None):
+    m, d = self.model, self.data
+    for _ in range(int(round(seconds / self.rec.dt))):
+      if before_step is not None:
+        before_step()
+      self._level()
+      mujoco.mj_step(m, d)
+    d.time = 0.0
+
+  def reset(self):
+    """On the wheels at the start, at rest (the settling is not recorded)."""
+    m, d = self.model, self.data
+    noise = np.random.default_rng(self.cfg.seed).uniform(-1.0, 1.0, 3)
+    dx, dy, dyaw = noise * np.asarray(self.cfg.start_noise)
+    x = self.course.start_x + dx
+    wheeled.place_on_wheels(m, d, self.ids, self.geom, (x, dy),
+                            math.radians(dyaw), self.floor_z(x),
+                            self.descent)
+    self._set_scene()
+    mujoco.mj_forward(m, d)
+    wheel_q = self.wheels._wheel_q  # pylint: disable=protected-access
+    hold = d.qpos[wheel_q].copy()
+    self._settle_unrecorded(START_SETTLE_S, lambda: wheeled.set_wheels(
+        d, self.ids, wheeled.hold_speed(d.qpos[wheel_q], hold)))
+
+  def place_walking(self, x: float, settle_s: float = START_SETTLE_S):
+    """In the env's walking stance at plan position `x`, at rest."""
+    m, d = self.model, self.data
+    self._walk_feet = None
+    mujoco.mj_resetData(m, d)
+    d.qpos[:] = np.asarray(self.env.start_qpos(jax.random.PRNGKey(0),
+                                               jp.float32(self.riser)))
+    d.qpos[0], d.qpos[1] = x, 0.0
+    d.qpos[2] = self.floor_z(x) + self.env.stand_height
+    d.qpos[3:7] = (1.0, 0.0, 0.0, 0.0)
+    d.ctrl[:] = 0.0
+    wheeled.set_legs(d, self.ids, wheeled.walk_leg_angles(self.env.stance))
+    wheeled.set_chair(d, self.ids, self.ride_pose())
+    self._set_scene()
+    mujoco.mj_forward(m, d)
+    self._settle_unrecorded(settle_s)
 
   # -- phases ---------------------------------------------------------------
 
   def drive_to_stairs(self):
     """drive: cruise, find the stairs, stop short of them."""
     self.rec.begin("drive")
-    self._drive(self._stairs_remaining)
+    self.wheels.drive(StairFinder(self.model, self.data, self.ids,
+                                  self.course, self.events))
     self.events["stop_x"] = self.trunk_x()
-    self.events["stop_target_x"] = (self.stair_x
-                                    - self.travel * self.stop_standoff)
+    self.events["stop_target_x"] = self.course.stop_target_x()
+
+  def _transform(self, tr: wheeled.Transition, chair_from):
+    ramp = wheeled.chair_transition(chair_from, self.ride_pose(), self.descent)
+    self.transitions[self.rec.phase] = play_transition(
+        self.model, self.data, self.ids, self.rec, self.step, self.contacts,
+        tr, ramp)
 
   def to_walk(self):
     """to_walk: wheeled posture -> the env's walking stance."""
     self.rec.begin("to_walk")
     com = self.com_x()
     self.events["com_x_wheels_m"] = com
-    self._transition(wheeled.wheel_to_walk(self.geom, self.stance, com))
+    self._transform(wheeled.wheel_to_walk(self.geom, self.env.stance, com),
+                    self.ride_pose())
     self.events["walk_start_x"] = self.trunk_x()
-    self.events["walk_start_target_x"] = self.walk_start_x
+    self.events["walk_start_target_x"] = self.course.walk_start_x
 
   def climb(self):
-    """climb: the stair policy until the env's goal, a fall or time-out."""
+    """climb: the stair policy until the env's goal, a fall or time-out.
+
+    The env's controller sets every actuator, the seat's included, so the
+    physics steps are the recorder's own (no trip control on top)."""
     if self.policy is None:
       raise ValueError("the climb needs a stair policy")
     if self._climber is None:
       self._climber = Climber(self.env)
     self.rec.begin("climb")
     climber = self._climber
-    rng = jax.random.PRNGKey(self.cfg.seed)
-    obs = climber.begin(self.rec, rng, self.riser, self.goal_index,
-                        self.cfg.mass)
+    obs = climber.begin(self.rec, jax.random.PRNGKey(self.cfg.seed),
+                        self.riser, self.goal_index, self.cfg.mass)
     while True:
       obs, out = climber.step(self.rec, self.policy(obs))
       if bool(out["done"]):
@@ -825,79 +961,40 @@ class Trip:
     self.events["climb_end_x"] = self.trunk_x()
     if not bool(out["success"]):
       why = "fell" if bool(out["fell"]) else "timed out"
-      self._fail(f"the climb {why}")
+      raise TripFailure(f"the climb {why}")
 
   def settle(self):
-    """settle: the TG amplitude ramps to zero; waits for rest."""
+    """settle: the TG amplitude ramps to zero; waits for rest; plants."""
     self.rec.begin("settle")
-    env, info, d = self.env, self._climber.info, self.data
-    c = env.config
-    gp = gait.GaitParams.from_config(c.gait)
-    phase = np.asarray(info["phase"])
-    freq = np.asarray(info["frequency"])
-    residuals = np.asarray(info["residuals"])
-    twist = np.asarray(info["twist"])
-    chair_now = d.ctrl[self.ids.chair_act].copy()
-    n_sub = int(round(c.tg_dt / c.sim_dt))
-    fade = wheeled.Ramp(np.ones(1), np.zeros(1), self.cfg.settle_s)
-    legs = None
-    for k in range(int(round(self.cfg.settle_s / c.tg_dt))):
-      phase = np.asarray(gait.advance_phase(phase, freq, c.tg_dt))
-      tg = np.asarray(gait.blend(phase, twist, self.travel, gp))
-      feet = self.stance + fade((k + 1) * c.tg_dt)[0] * (tg + residuals)
-      q = np.asarray(kinematics.inverse(feet, env.geometry)[0])
-      legs = np.stack([q[:, 0], q[:, 1], np.zeros(4), q[:, 2]], axis=-1)
-      wheeled.set_legs(d, self.ids, legs)
-      wheeled.set_wheels(d, self.ids, np.zeros(4))
-      wheeled.set_chair(d, self.ids, chair_now)
-      for _ in range(n_sub):
-        self.rec.step()
-    # Wait (feet planted) until the trunk has been at rest for STILL_S.
-    still, need = 0, int(round(STILL_S / self.rec.dt))
-    for _ in range(int(round(STILL_MAX_S / self.rec.dt))):
-      at_rest = (np.linalg.norm(d.qvel[:3]) < STILL_SPEED
-                 and np.linalg.norm(d.qvel[3:6]) < STILL_SPEED)
-      still = still + 1 if at_rest else 0
-      if still >= need:
-        break
-      self.rec.step()
-    else:
-      self._fail("the robot did not come to rest after the climb")
-    # Plant: a toe left unloaded (four legs on a stiff trunk need not all
-    # carry) is lowered until it carries PLANT_LOAD, so the walk-to-wheel
-    # transition starts on four planted toes.
-    feet = self.stance.copy()
-    for _ in range(int(round(PLANT_MAX_S / c.tg_dt))):
-      loose = self.contacts.toe_load(self.model, d) < PLANT_LOAD
-      if not np.any(loose):
-        break
-      feet[loose, 2] -= PLANT_SPEED * c.tg_dt
-      legs = wheeled.walk_leg_angles(feet)
-      wheeled.set_legs(d, self.ids, legs)
-      for _ in range(n_sub):
-        self.rec.step()
-    self.events["plant_m"] = (self.stance[:, 2] - feet[:, 2]).tolist()
+    settler = Settler(self.env, self.data, self.ids, self.rec, self.step,
+                      self.contacts, self.course.travel)
+    legs = settler.ramp_down(self._climber.info, self.cfg.settle_s)
+    settler.wait_for_rest()
+    feet, legs = settler.plant(self.model, legs)
+    self.events["plant_m"] = (self.env.stance[:, 2] - feet[:, 2]).tolist()
     self._walk_feet = feet
-    self._hold(REST_S, legs)
+    self.wheels.hold(REST_S, legs)
 
   def to_wheel(self):
     """to_wheel: walking stance -> wheeled posture, chair back to ride."""
     self.rec.begin("to_wheel")
     com = self.com_x()
     self.events["com_x_walking_m"] = com
-    chair_now = self.data.ctrl[self.ids.chair_act].copy()
-    feet = self.stance if self._walk_feet is None else self._walk_feet
-    self._transition(wheeled.walk_to_wheel(self.geom, feet, com), chair_now)
+    feet = self.env.stance if self._walk_feet is None else self._walk_feet
+    self._transform(wheeled.walk_to_wheel(self.geom, feet, com),
+                    self.data.ctrl[self.ids.chair_act].copy())
 
   def drive_to_goal(self):
     """drive_goal: on wheels to the trip goal."""
     self.rec.begin("drive_goal")
-    self._drive(self._goal_remaining)
+    self.wheels.drive(lambda: self.course.to_goal(self.trunk_x()))
+
+  # -- the whole trip -------------------------------------------------------
 
   def goal_offset(self) -> np.ndarray:
     """(2,) |trunk - trip goal| in the plane (m)."""
     pos = self.data.xpos[self.ids.trunk]
-    return np.abs(pos[:2] - np.array([self.goal_x, 0.0]))
+    return np.abs(pos[:2] - np.array([self.course.goal_x, 0.0]))
 
   def run(self) -> dict:
     """All phases from the start; returns the report."""
@@ -921,7 +1018,7 @@ class Trip:
         "success": reached,
         "failure": reason,
         "time_s": self.rec.time,
-        "goal_xy": [self.goal_x, 0.0],
+        "goal_xy": [self.course.goal_x, 0.0],
         "final_xy": self.data.xpos[self.ids.trunk][:2].tolist(),
         "phases_run": list(self.rec.samples),
         "phases": self.rec.report(),

@@ -18,6 +18,7 @@ import pytest
 from conftest import export_zero_policy
 from quadchair import comfort
 from quadchair import config as config_lib
+from quadchair import suspension
 from quadchair import trip
 from quadchair import wheeled
 
@@ -37,7 +38,7 @@ def _phases(task, riser):
   t.drive_to_stairs()
   t.to_walk()
   before = dict(t.events)
-  t.place_walking(t.climb_goal_x)
+  t.place_walking(t.course.climb_goal_x)
   t.to_wheel()
   t.drive_to_goal()
   report = t.report()
@@ -61,7 +62,7 @@ def test_lidar_finds_the_stairs(stairs_run):
   assert ev["stop_source"] == "lidar"
   # Seen while still cruising: at least the braking distance ahead.
   brake = trip.CRUISE**2 / (2 * trip.BRAKE)
-  assert ev["lidar_first_seen_true_m"] > t.stop_standoff + brake
+  assert ev["lidar_first_seen_true_m"] > t.course.stop_standoff + brake
   # The first riser's face (ascent) is exact; the top edge (descent) is
   # estimated on the safe side, short by the rays' footprint spacing.
   first = ev["lidar_first_seen_m"] - ev["lidar_first_seen_true_m"]
@@ -136,16 +137,43 @@ def test_a_recording_too_short_to_weight_says_so():
   t.reset()
   t.rec.begin("short")
   for _ in range(100):  # 0.5 s, then a break in the physics
-    t.rec.step()
-  t.place_walking(t.walk_start_x)
+    t.step()
+  t.place_walking(t.course.walk_start_x)
   t.rec.begin("long")
   for _ in range(600):  # 3 s
-    t.rec.step()
+    t.step()
   report = t.rec.report()
   t.close()
   assert "shorter than 2 s" in report["short"]["seat_comfort_error"]
   assert "seat_aw_z" not in report["short"]
   assert math.isfinite(report["long"]["seat_aw_z"])
+
+
+@pytest.mark.slow
+def test_only_the_trips_own_phases_level_the_seat():
+  """The recorder writes no control, so the climb keeps the env's (active)
+  seat force; the trip's own step adds the passive levelling force."""
+  env_cfg = config_lib.load_preset("ascent").env  # suspension + skyhook on
+  t = trip.Trip(trip.TripConfig(fps=0), env_cfg=env_cfg)
+  t.place_walking(t.course.walk_start_x, settle_s=0.1)
+  act = t.ids.suspension_act
+  assert act >= 0
+  t.rec.begin("climb")
+  t.data.ctrl[act] = 123.0  # N, as if set by the env's controller
+  t.rec.step()
+  assert t.data.ctrl[act] == 123.0
+  t.rec.begin("drive")
+  t.step()
+  sprung = suspension.structure_mass(t.model, t.ids.seat_body,
+                                     t.ids.passenger)
+  want = suspension.leveling_force(
+      sprung + t.model.body_mass[t.ids.passenger],
+      t.data.xmat[t.ids.trunk].reshape(3, 3),
+      t.data.qpos[t.ids.chair_qpos[0]], np)
+  t.close()
+  assert want > 300.0  # N: the seat and a 57 kg passenger
+  assert t.data.ctrl[act] != 123.0
+  assert abs(t.data.ctrl[act] - want) < 0.05 * want  # one step later
 
 
 @pytest.mark.slow
@@ -157,7 +185,7 @@ def test_start_noise_moves_the_start_by_seed():
                       (2, (0.3, 0.1, 5.0))):
     t = trip.Trip(trip.TripConfig(fps=0, seed=seed, start_noise=noise))
     t.reset()
-    starts.append((t.trunk_x() - t.start_x,
+    starts.append((t.trunk_x() - t.course.start_x,
                    float(t.data.xpos[t.ids.trunk][1])))
     t.close()
   (x0, y0), (x1, y1), (x2, y2) = starts
