@@ -2,7 +2,7 @@
 
   python experiments/seat_active.py rig
   python experiments/seat_active.py sweep --task ascent [--episodes 10]
-      [--policy models/policies/ascent]
+      [--policy models/policies/ascent] [--group vertical|horizontal]
 
 `rig`: the chair's seat on a mount that a prescribed motion pitches or
 heaves (RIG, C MuJoCo at the env's 5 ms step, the controllers called each
@@ -14,11 +14,14 @@ mount's (transmissibility) with the passive and the skyhook suspension.
 tests/test_seat_active.py checks the same rig.
 
 `sweep`: a policy at full difficulty (quadchair.evaluate's Worker, C
-MuJoCo) under each chair setting of SETTINGS, from the shipped chair
-(tilt levelling, passive 0.5 Hz spring) to the presets' active seat; prints
-a markdown table of success, seat a_w z (ISO 2631-1 Wk, r.m.s. over the
-episode, in the seat's own axes), a_w x (Wd) and the seat's pitch from its
-set posture on the flight.
+MuJoCo) under each chair setting of a group (GROUPS): `vertical`, from the
+passive-spring chair (tilt levelling, passive 0.5 Hz spring) to the
+presets' active seat; `horizontal`, the presets' active seat with the
+seat's fore-aft and lateral slides (`chair.suspension.fore_aft_hz`,
+`lateral_hz`). Prints a markdown table of success, seat a_w z (ISO 2631-1
+Wk, r.m.s. over the episode, in the seat's own axes), a_w x and y (Wd),
+the comfort vector sum a_v, the seat's pitch from its set posture on the
+flight, the slides' peak travel and the time they spent on their stops.
 """
 
 import argparse
@@ -102,8 +105,11 @@ def rig_run(tilt_skyhook: float, suspension_cfg=None, heave=(0.0, 1.0),
   slide_dof = int(m.jnt_dofadr[slide]) if slide >= 0 else -1
   plant = chair.Plant(
       arm_qpos=-1, arm_dof=-1, tilt_dof=int(tilt.dofadr[0]),
-      trunk_pitch_dof=int(m.joint("pitch").dofadr[0]), seat_body=seat,
-      slide_dof=slide_dof, tilt_damping=float(m.dof_damping[tilt.dofadr[0]]),
+      trunk_pitch_dof=int(m.joint("pitch").dofadr[0]), trunk_vel_dof=-1,
+      seat_body=seat,
+      slide_dof=slide_dof, seat_parent=int(m.body_parentid[seat]),
+      horizontal_dirs=np.zeros((3, 0)),
+      tilt_damping=float(m.dof_damping[tilt.dofadr[0]]),
       tilt_kp=float(m.actuator_gainprm[m.actuator(tilt.name).id, 0]))
   act = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, suspension.JOINT)
   slide_damping = float(m.dof_damping[slide_dof]) if slide >= 0 else 0.0
@@ -125,7 +131,8 @@ def rig_run(tilt_skyhook: float, suspension_cfg=None, heave=(0.0, 1.0),
     fb = chair.Feedback(
         arm_angle=0.0, carrier_rate=d.qvel[plant.trunk_pitch_dof],
         tilt_rate=d.qvel[plant.tilt_dof], seat_z=d.xpos[seat, 2],
-        stroke_rate=d.qvel[slide_dof] if slide >= 0 else 0.0)
+        stroke_rate=d.qvel[slide_dof] if slide >= 0 else 0.0,
+        horizontal_axes=np.zeros((3, 0)), trunk_vel=np.zeros(3))
     d.ctrl[2] = float(tilt_target(nose_up, fb))
     if act >= 0:
       v_hp, v_low = velocity_step(fb.seat_z, prev_z, v_low, i > 0)
@@ -202,24 +209,60 @@ SHIPPED = (("chair.recline", "0.35"), ("chair.tilt_leveling", "True"),
            ("chair.suspension.skyhook", "0"))
 
 
-def sweep(policy, task: str, episodes: int) -> str:
+# The presets' chair (experiments/configs/ascent.py), spelt out so that a
+# policy trained before it is evaluated with it too.
+PRESETS = SHIPPED + RECLINED + (("chair.suspension.skyhook", "200"),)
+FORE_AFT = (("chair.suspension.fore_aft_hz", "0.5"),)
+STIFF = (("chair.suspension.fore_aft_hz", "1.0"),)
+LONG = (("chair.suspension.horizontal_stroke", "0.12"),)
+FOLLOW = (("chair.suspension.horizontal_follow_hz", "0.6"),)
+HORIZONTAL = {
+    "presets' active seat": (),
+    "+ fore-aft 0.5 Hz": FORE_AFT,
+    "+ fore-aft 0.5 Hz, follow 0.6 Hz": FORE_AFT + FOLLOW,
+    "+ fore-aft 0.7 Hz, +-12 cm": (("chair.suspension.fore_aft_hz", "0.7"),)
+                                  + LONG,
+    "+ fore-aft 1 Hz": STIFF,
+    "+ fore-aft 1 Hz, +-12 cm": STIFF + LONG,
+    "+ fore-aft 1 Hz, +-12 cm, follow 0.6 Hz": STIFF + LONG + FOLLOW,
+    "+ fore-aft and lateral 0.5 Hz": FORE_AFT + (
+        ("chair.suspension.lateral_hz", "0.5"),),
+}
+GROUPS = {"vertical": (SHIPPED, SETTINGS), "horizontal": (PRESETS, HORIZONTAL)}
+
+
+def _worst(rows, key) -> str:
+  v = np.array([r[key] for r in rows], float)
+  return "-" if np.isnan(v).all() else f"{np.mean(v):.2f} ({np.max(v):.2f})"
+
+
+def sweep(policy, task: str, episodes: int, group: str = "vertical") -> str:
   from quadchair import evaluate  # pylint: disable=import-outside-toplevel
 
+  base, settings = GROUPS[group]
   lines = [f"{task}, {policy}, {episodes} episodes at full difficulty:", "",
            "| chair | success | seat a_w z m/s^2 mean (worst) |"
-           " seat a_w x (Wd) | flight seat pitch from set, peak deg mean"
-           " (worst) |", "| --- | --- | --- | --- | --- |"]
-  for name, extra in SETTINGS.items():
+           " seat a_w x (Wd) | a_w y (Wd) | a_v mean (worst) |"
+           " flight seat pitch from set, peak deg mean (worst) |"
+           " slide peak x / z, of stroke (worst) | s on the stops |",
+           "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+  for name, extra in settings.items():
     worker = evaluate.Worker(policy, evaluate.Scenario(task,
-                                                       extra=SHIPPED + extra))
+                                                       extra=base + extra))
     rows = [worker.episode(seed) for seed in range(episodes)]
     aw = [r["seat_aw_z"] for r in rows]
+    av = [r["seat_av"] for r in rows]
     flight = [r["seat_pitch_from_set_flight_peak_deg"] for r in rows]
     lines.append(
         f"| {name} | {sum(bool(r['success']) for r in rows)}/{episodes} |"
         f" {np.mean(aw):.2f} ({np.max(aw):.2f}) |"
         f" {np.mean([r['seat_aw_x'] for r in rows]):.2f} |"
-        f" {np.nanmean(flight):.1f} ({np.nanmax(flight):.1f}) |")
+        f" {np.mean([r['seat_aw_y'] for r in rows]):.2f} |"
+        f" {np.mean(av):.2f} ({np.max(av):.2f}) |"
+        f" {np.nanmean(flight):.1f} ({np.nanmax(flight):.1f}) |"
+        f" {_worst(rows, 'seat_stroke_x_peak')} /"
+        f" {_worst(rows, 'seat_stroke_z_peak')} |"
+        f" {np.mean([r['seat_on_stops_s'] for r in rows]):.2f} |")
   return "\n".join(lines)
 
 
@@ -232,6 +275,7 @@ def main(argv=None) -> int:
   s.add_argument("--task", choices=("ascent", "descent"), required=True)
   s.add_argument("--episodes", type=int, default=10)
   s.add_argument("--policy", type=pathlib.Path, default=None)
+  s.add_argument("--group", choices=tuple(GROUPS), default="vertical")
   args = p.parse_args(argv)
   if args.cmd == "rig":
     if any(hz <= 0 for hz in args.hz):
@@ -241,7 +285,7 @@ def main(argv=None) -> int:
   if args.episodes < 1:
     raise SystemExit("--episodes: use 1 or more")
   policy = args.policy or ROOT / "models/policies" / args.task
-  print(sweep(policy, args.task, args.episodes))
+  print(sweep(policy, args.task, args.episodes, args.group))
   return 0
 
 

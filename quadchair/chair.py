@@ -37,7 +37,8 @@ stays kp about the levelled posture. `feedback` reads what it needs from MJX or 
 data alike.
 
 `suspension` (ours, issue 18) puts the seat on a soft, levelled spring
-(`quadchair.suspension`).
+and, where configured, on fore-aft and lateral springs
+(`quadchair.suspension`; `feedback` reads their world axes).
 """
 
 from typing import Any, NamedTuple
@@ -45,6 +46,7 @@ from typing import Any, NamedTuple
 import jax.numpy as jp
 import ml_collections
 import mujoco
+import numpy as np
 
 from quadchair import posture
 from quadchair import suspension
@@ -89,8 +91,13 @@ class Plant(NamedTuple):
   arm_dof: int
   tilt_dof: int
   trunk_pitch_dof: int  # the root free joint's angular y (trunk frame)
+  trunk_vel_dof: int  # its linear x (world frame; y, z follow)
   seat_body: int
   slide_dof: int  # the suspension's slide; -1: none
+  seat_parent: int  # the body the seat's slides move against (chair yaw)
+  # (3, k) the axes of the seat's k horizontal slides (suspension.
+  # HORIZONTAL present, in that order) in seat_parent's frame; k = 0, 1, 2
+  horizontal_dirs: Any
   tilt_damping: float  # N m s/rad, the tilt joint's own damping
   tilt_kp: float  # N m/rad, the tilt servo's stiffness
 
@@ -104,11 +111,17 @@ class Feedback(NamedTuple):
   tilt_rate: Any  # rad/s, the seat-tilt joint's encoder rate
   seat_z: Any  # m, the seat body's height (xpos: one physics step behind)
   stroke_rate: Any  # m/s, the suspension slide's rate (0 without one)
+  # (3, k) the horizontal slides' world axes (Plant.horizontal_dirs)
+  horizontal_axes: Any
+  trunk_vel: Any  # (3,) m/s, the trunk's linear velocity (world)
 
   @classmethod
-  def at_rest(cls, arm_angle) -> "Feedback":
-    """The arm at `arm_angle` (rad), nothing moving."""
-    return cls(arm_angle, 0.0, 0.0, 0.0, 0.0)
+  def at_rest(cls, arm_angle, horizontal: int = 0) -> "Feedback":
+    """The arm at `arm_angle` (rad), nothing moving, the chair level
+    (`horizontal`: how many horizontal slides the seat has)."""
+    return cls(arm_angle, 0.0, 0.0, 0.0, 0.0,
+               np.zeros((3, horizontal), np.float32),
+               np.zeros(3, np.float32))
 
 
 def plant(model: mujoco.MjModel, seat_body: int) -> Plant:
@@ -116,14 +129,26 @@ def plant(model: mujoco.MjModel, seat_body: int) -> Plant:
   slide = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT,
                             suspension.JOINT)
   tilt = joint("chair_seat_tilt").dofadr[0]
+  root = int(model.jnt_dofadr[model.body_jntadr[model.body("trunk").id]])
+  # The slides come before the tilt hinge in the seat body, so their axes
+  # turn with the seat's parent and the body's fixed orientation only.
+  local = np.zeros((3, 3))
+  mujoco.mju_quat2Mat(local.reshape(-1), model.body_quat[seat_body])
+  slides = [j for j in (mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT,
+                                          n) for n in suspension.HORIZONTAL)
+            if j >= 0]
+  dirs = np.stack([local @ model.jnt_axis[j] for j in slides], axis=-1
+                  ) if slides else np.zeros((3, 0))
   return Plant(
       arm_qpos=int(joint("chair_arm").qposadr[0]),
       arm_dof=int(joint("chair_arm").dofadr[0]),
       tilt_dof=int(tilt),
-      trunk_pitch_dof=int(model.jnt_dofadr[model.body_jntadr[
-          model.body("trunk").id]]) + 4,
+      trunk_pitch_dof=root + 4,
+      trunk_vel_dof=root,
       seat_body=seat_body,
       slide_dof=int(model.jnt_dofadr[slide]) if slide >= 0 else -1,
+      seat_parent=int(model.body_parentid[seat_body]),
+      horizontal_dirs=dirs,
       tilt_damping=float(model.dof_damping[tilt]),
       tilt_kp=float(model.actuator_gainprm[
           model.actuator("chair_seat_tilt").id, 0]),
@@ -139,6 +164,9 @@ def feedback(data, p: Plant) -> Feedback:
       tilt_rate=qv[p.tilt_dof],
       seat_z=data.xpos[p.seat_body, 2],
       stroke_rate=qv[p.slide_dof] if p.slide_dof >= 0 else 0.0 * qv[0],
+      horizontal_axes=data.xmat[p.seat_parent].reshape(3, 3)
+      @ p.horizontal_dirs,
+      trunk_vel=qv[p.trunk_vel_dof:p.trunk_vel_dof + 3],
   )
 
 

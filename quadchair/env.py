@@ -445,8 +445,16 @@ class StairEnv:
     updates = {}
     if ids.suspension_act >= 0:
       sc = c.chair.suspension
-      force = suspension.leveling_force(
-          self._sprung_structure + info["mass"], rot, fb.arm_angle)
+      sprung = self._sprung_structure + info["mass"]
+      force = suspension.leveling_force(sprung, rot, fb.arm_angle)
+      if len(ids.horizontal_act):
+        acc_low = suspension.follow_step(
+            sc, fb.trunk_vel, info["trunk_vel"], info["chair_acc_low"],
+            c.tg_dt, info["tg_step"] > 0)
+        ctrl = ctrl.at[ids.horizontal_act].set(
+            suspension.horizontal_force(sprung, fb.horizontal_axes, acc_low))
+        updates["trunk_vel"] = jp.asarray(fb.trunk_vel, jp.float32)
+        updates["chair_acc_low"] = jp.asarray(acc_low, jp.float32)
       if sc.skyhook > 0:
         seat_v, seat_v_low = suspension.seat_velocity_step(
             sc, fb.seat_z, info["seat_z"], info["seat_v_low"], c.tg_dt,
@@ -761,6 +769,10 @@ class StairEnv:
         # the first control step fills them.
         "seat_z": jp.zeros(()),
         "seat_v_low": jp.zeros(()),
+        # The trunk's velocity and the chair's low-passed acceleration (m/s,
+        # m/s^2, world) for the horizontal slides' feed-forward, likewise.
+        "trunk_vel": jp.zeros(3),
+        "chair_acc_low": jp.zeros(3),
         "prev_action": jp.zeros(self._action_size),
         "prev_lin_vel": jp.zeros(3),
         "prev_toe_pos": readings.toe_pos,

@@ -44,6 +44,12 @@ FLIGHT_TOLERANCE = 0.01  # m: ground this close to a level is on that level
 SET_TILT_KEYS = tuple(
     f"seat_pitch_from_set_{part}{stat}_deg"
     for part in ("", "flight_") for stat in ("peak", "rms")) + ("flight_s",)
+# The seat's slides (quadchair.suspension) by axis, for `Worker._strokes`.
+SLIDES = {"x": "chair_suspension_x", "y": "chair_suspension_y",
+          "z": "chair_suspension"}
+STROKE_KEYS = tuple(f"seat_stroke_{a}_peak" for a in SLIDES) + (
+    "seat_on_stops_s",)
+ON_STOP = 0.98  # of the stroke: a slide this far out is on its end stop
 
 
 class EvalError(ValueError):
@@ -209,6 +215,9 @@ class Worker:
     self._acc_site = m.site("passenger_pelvis").id
     self._act_dofs = m.actuator_trnid[:, 0]
     self._seat = comfort.SeatProbe(m)
+    self._slides = {a: m.joint(n) for a, n in SLIDES.items()
+                    if mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n) >= 0}
+    self._slide_qpos = [int(j.qposadr[0]) for j in self._slides.values()]
     try:
       comfort.check_rate(1.0 / m.opt.timestep)
     except comfort.ComfortError as e:
@@ -229,7 +238,7 @@ class Worker:
     dt = sim.env.config.ctrl_dt
     start = d.qpos[:2].copy()
     goal_d0 = float(sim.info["goal_distance"])
-    seat_p, seat_r, acc_z, power, seat_acc = [], [], [], [], []
+    seat_p, seat_r, acc_z, power, seat_acc, slides = [], [], [], [], [], []
     slips, slipping, touched = 0, np.zeros(4, bool), False
     prev_toe = np.asarray(sim.last_readings.toe_pos)
     levels = self._levels()
@@ -239,6 +248,7 @@ class Worker:
 
     def record_seat(data):
       seat_acc.append(self._seat.acceleration(data))
+      slides.append(data.qpos[self._slide_qpos])
 
     while True:
       obs, out, info = self.sim.step(self._policy(obs),
@@ -290,6 +300,7 @@ class Worker:
         **{f"seat_{k}": v for k, v in comfort.tilt(seat_r, seat_p).items()},
         **self._seat_set_tilt(seat_p, on_flight),
         **seat,
+        **self._strokes(np.array(slides)),
         "passenger_acc_z_rms": float(np.sqrt(np.mean(np.square(acc_z)))),
         "passenger_acc_z_hz": _dominant_frequency(acc_z, dt),
         "energy_j": float(np.sum(power) * dt),
@@ -297,6 +308,22 @@ class Worker:
         "episode_return": float(info["episode_return"]),
         "wall_s": time.monotonic() - t0,
     }
+
+  def _strokes(self, q):
+    """Peak travel of each seat slide as a fraction of its stroke (1: on
+    its end stop; NaN without the slide), and the seconds any slide spent
+    on a stop (ON_STOP), from the (physics steps, slides) positions `q`."""
+    out = {f"seat_stroke_{a}_peak": math.nan for a in SLIDES}
+    if not self._slides or not len(q):
+      out["seat_on_stops_s"] = math.nan if not self._slides else 0.0
+      return out
+    stroke = np.array([j.range[1] for j in self._slides.values()])
+    used = np.abs(q) / stroke
+    for a, peak in zip(self._slides, used.max(axis=0)):
+      out[f"seat_stroke_{a}_peak"] = float(peak)
+    out["seat_on_stops_s"] = float(np.sum(np.any(used >= ON_STOP, axis=1))
+                                   * self.sim.model.opt.timestep)
+    return out
 
   def _levels(self):
     """(start, goal) surface heights (m) of this episode and its riser (m)."""
@@ -447,6 +474,7 @@ def summarize(rows, scenario: Scenario, meta: dict) -> dict:
       "seat_pitch_peak_deg": stat("seat_pitch_peak_deg"),
       "seat_pitch_rms_deg": stat("seat_pitch_rms_deg"),
       **{k: stat(k) for k in SET_TILT_KEYS},
+      **{k: stat(k) for k in STROKE_KEYS},
       "seat_roll_peak_deg": stat("seat_roll_peak_deg"),
       "seat_roll_rms_deg": stat("seat_roll_rms_deg"),
       "passenger_acc_z_rms": stat("passenger_acc_z_rms"),
@@ -496,6 +524,11 @@ def table(report: dict) -> str:
       f"seat z MTVV / VDV   {m('seat_mtvv_z')} m/s^2 /"
       f" {m('seat_vdv_z')} m/s^1.75, crest {m('seat_crest_z', '{:.1f}')}",
   ]
+  if report.get("seat_on_stops_s"):
+    lines.append(
+        f"seat slides x/y/z   {m('seat_stroke_x_peak')} /"
+        f" {m('seat_stroke_y_peak')} / {m('seat_stroke_z_peak')} of their"
+        f" stroke at peak; {m('seat_on_stops_s')} s on the stops")
   if report.get("seat_comfort_errors"):
     lines.append(f"seat comfort n/a   {report['seat_comfort_errors']}"
                  " episodes too short to weight")

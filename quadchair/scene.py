@@ -176,6 +176,7 @@ class Ids:
   chair_act: np.ndarray  # (8,)
   chair_qpos: np.ndarray  # (8,)
   suspension_act: int  # the seat suspension's levelling force; -1: none
+  horizontal_act: np.ndarray  # (2,) its fore-aft, lateral slides; (0,): none
   box_mocap: np.ndarray  # (nbox,) mocap ids of StairScene.solid_boxes
   goal_mocap: int
   body_geoms: np.ndarray  # geoms whose touching the stairs is a failure
@@ -232,6 +233,11 @@ class Ids:
         ),
         suspension_act=mujoco.mj_name2id(
             model, mujoco.mjtObj.mjOBJ_ACTUATOR, suspension_lib.JOINT),
+        horizontal_act=np.array([
+            a for a in (mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR,
+                                          n)
+                        for n in suspension_lib.HORIZONTAL) if a >= 0
+        ], int),
         box_mocap=np.array([
             model.body_mocapid[body(b.name)] for b in built.solid_boxes
         ]),

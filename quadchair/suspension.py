@@ -32,6 +32,20 @@ does. The velocity is the seat height's rate, high-passed at
 passive damper stays in the model: with the actuator off it is a passive
 suspension.
 
+`fore_aft_hz` / `lateral_hz` (> 0) add the seat's horizontal isolation
+(experiments/seat_active.md): a slide along the chair-yaw frame's x / y
+before the vertical one, a passive spring-damper at that natural frequency
+(`horizontal_damping_ratio`, end stops at +-`horizontal_stroke`), and a
+force actuator that cancels gravity's pull along it (`horizontal_force`;
+the trunk's pitch and roll tilt the slide, and without it the seat would
+slide downhill); `horizontal_follow_hz` also feeds the chair's
+low-passed acceleration forward, so the seat follows the robot's speed
+changes. The trot's surge (3-4 Hz) passes little through a 1 Hz spring;
+the speed changes within a stride (0.5-2 Hz, where Wd weighs most) pass,
+and at 0.5 Hz they run the seat into its stops. The lateral spring makes
+the seat's sway worse (the seat rolls with the chair whatever slides
+under it). The presets: fore-aft 1 Hz, +-12 cm, no lateral, no follow.
+
 Earlier prototypes with a stiff servo tracking a low-passed height
 (experiments/seat_lift_prototype_{1,2}.patch) fought the chair arm's
 servo; a spring with no servo in the loop cannot.
@@ -45,6 +59,7 @@ import mujoco
 import numpy as np
 
 JOINT = "chair_suspension"
+HORIZONTAL = ("chair_suspension_x", "chair_suspension_y")  # fore-aft, lateral
 TILT_JOINT = "chair_seat_tilt"  # re-made after the suspension, unchanged
 G = 9.81  # m/s^2
 # The tilt joint's attributes copied when it is re-made after the slide.
@@ -66,6 +81,17 @@ def default_config() -> ml_collections.ConfigDict:
   c.force_max = 2000.0  # N, the levelling actuator's range (0 .. max)
   c.skyhook = 0.0  # N s/m on the seat's world vertical velocity; 0: passive
   c.skyhook_hp_hz = 0.3  # Hz, high-pass on that velocity
+  # Hz; > 0 also puts the seat on a passive fore-aft (lateral) spring, a
+  # slide before the vertical one; 0: no such slide (the MJCF's seat).
+  c.fore_aft_hz = 0.0
+  c.lateral_hz = 0.0
+  c.horizontal_damping_ratio = 0.6  # of critical, both
+  c.horizontal_stroke = 0.08  # m, either way from centre, both
+  # Hz; > 0: the horizontal slides' actuators also carry the chair's own
+  # acceleration low-passed at this frequency, so the seat follows the
+  # robot's speed changes and only the faster shaking is filtered;
+  # 0: gravity compensation only.
+  c.horizontal_follow_hz = 0.0
   return c
 
 
@@ -73,23 +99,45 @@ def check(c) -> None:
   for name in ("natural_hz", "stroke", "force_max"):
     if not float(c[name]) > 0:
       raise ValueError(f"chair.suspension.{name}={c[name]}: use a value > 0")
-  for name in ("damping_ratio", "skyhook"):
+  for name in ("damping_ratio", "skyhook", "fore_aft_hz", "lateral_hz",
+               "horizontal_damping_ratio", "horizontal_follow_hz"):
     if not float(c[name]) >= 0:
       raise ValueError(f"chair.suspension.{name}={c[name]}: use a value >= 0")
+  if not float(c.horizontal_stroke) > 0:
+    raise ValueError(f"chair.suspension.horizontal_stroke="
+                     f"{c.horizontal_stroke}: use a value > 0")
   if not float(c.skyhook_hp_hz) > 0:
     raise ValueError(f"chair.suspension.skyhook_hp_hz={c.skyhook_hp_hz}:"
                      " use a value > 0")
 
 
-def spring(c, sprung_mass: float) -> tuple[float, float]:
-  """(stiffness N/m, damping N s/m) for the config and sprung mass (kg)."""
-  w = 2.0 * math.pi * float(c.natural_hz)
-  return sprung_mass * w * w, 2.0 * float(c.damping_ratio) * sprung_mass * w
+def spring(c, sprung_mass: float, axis: str = "z") -> tuple[float, float]:
+  """(stiffness N/m, damping N s/m) for the config and sprung mass (kg):
+  the vertical spring's, or the fore-aft (`axis` "x") or lateral ("y")
+  one's."""
+  hz, zeta = {
+      "z": (c.natural_hz, c.damping_ratio),
+      "x": (c.fore_aft_hz, c.horizontal_damping_ratio),
+      "y": (c.lateral_hz, c.horizontal_damping_ratio),
+  }[axis]
+  w = 2.0 * math.pi * float(hz)
+  return sprung_mass * w * w, 2.0 * float(zeta) * sprung_mass * w
+
+
+def horizontal_slides(c) -> tuple[str, ...]:
+  """The HORIZONTAL joints the config adds, in order (fore-aft first)."""
+  return tuple(name for name, hz in zip(HORIZONTAL,
+                                        (c.fore_aft_hz, c.lateral_hz))
+               if hz > 0)
 
 
 def add_to_spec(spec: mujoco.MjSpec, c) -> None:
   """Adds the slide, its spring and its levelling actuator to a scene spec
-  (keyframes kept: the seat at mid stroke, no levelling force)."""
+  (keyframes kept: the seat at mid stroke, no levelling force); with
+  `fore_aft_hz` / `lateral_hz` > 0 first the fore-aft / lateral slide
+  (HORIZONTAL, along the chair-yaw frame's x / y: the seat's own fore-aft
+  and lateral, whichever way the yaw turns it), passive springs centred at
+  0 with a force actuator each for `horizontal_force`."""
   tilt = spec.joint(TILT_JOINT)
   saved = {f: getattr(tilt, f) for f in _JOINT_FIELDS}
   saved = {f: np.array(v) if isinstance(v, np.ndarray) else v
@@ -97,11 +145,22 @@ def add_to_spec(spec: mujoco.MjSpec, c) -> None:
   model = spec.compile()
   qpos_adr = model.joint(TILT_JOINT).qposadr[0]
   seat = model.joint(TILT_JOINT).bodyid[0]
-  stiffness, damping = spring(c, float(model.body_subtreemass[seat]))
+  sprung = float(model.body_subtreemass[seat])
+  stiffness, damping = spring(c, sprung)
   keys = [(k, np.asarray(k.qpos), np.asarray(k.ctrl)) for k in spec.keys]
   body = tilt.parent
   body.pos = np.asarray(body.pos) + [0.0, 0.0, c.stroke]
   spec.delete(tilt)
+  horizontal = horizontal_slides(c)
+  for name in horizontal:
+    axis = "x" if name == HORIZONTAL[0] else "y"
+    h_stiffness, h_damping = spring(c, sprung, axis)
+    body.add_joint(
+        name=name, type=mujoco.mjtJoint.mjJNT_SLIDE,
+        axis=[1.0, 0.0, 0.0] if axis == "x" else [0.0, 1.0, 0.0],
+        range=[-c.horizontal_stroke, c.horizontal_stroke],
+        limited=mujoco.mjtLimited.mjLIMITED_TRUE,
+        stiffness=[h_stiffness, 0.0, 0.0], damping=[h_damping, 0.0, 0.0])
   body.add_joint(
       name=JOINT, type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0.0, 0.0, 1.0],
       range=[-c.stroke, c.stroke], limited=mujoco.mjtLimited.mjLIMITED_TRUE,
@@ -114,10 +173,16 @@ def add_to_spec(spec: mujoco.MjSpec, c) -> None:
   act.set_to_motor()
   act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
   act.ctrlrange = [0.0, c.force_max]
+  for name in horizontal:  # their gravity compensation (`horizontal_force`)
+    act = spec.add_actuator(name=name, target=name,
+                            trntype=mujoco.mjtTrn.mjTRN_JOINT)
+    act.set_to_motor()
+    act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+    act.ctrlrange = [-c.force_max, c.force_max]
   for key, qpos, ctrl in keys:
-    key.qpos = np.insert(qpos, qpos_adr, 0.0)
+    key.qpos = np.insert(qpos, qpos_adr, [0.0] * (1 + len(horizontal)))
     if len(ctrl):
-      key.ctrl = np.append(ctrl, 0.0)
+      key.ctrl = np.append(ctrl, [0.0] * (1 + len(horizontal)))
 
 
 def structure_mass(model: mujoco.MjModel, seat_body: int,
@@ -148,6 +213,35 @@ def leveling_force(sprung_mass, trunk_rot, arm_angle, xp=jp):
   return sprung_mass * G * xp.maximum(axis_z, 0.0)
 
 
+def horizontal_force(sprung_mass, axes, chair_acc_low, xp=jp):
+  """N along each horizontal slide: what carries `sprung_mass` (kg)
+  against gravity along it and with the chair's low-passed acceleration
+  `chair_acc_low` (m/s^2, world, `follow_step`); `axes` (3, k) the slides'
+  world axes (`chair.Feedback.horizontal_axes`).
+
+  The trunk's roll and pitch tilt the slides, and an uncompensated seat
+  would slide downhill at g sin(tilt); the robot's speed changes (a gait
+  ramping in, the flight's start) would push a seat on a soft spring onto
+  its stops (at 0.5 Hz, 1 m/s^2 is 10 cm). With both carried, the springs
+  only filter the faster shaking.
+  """
+  return sprung_mass * (G * axes[2] + xp.asarray(chair_acc_low) @ axes)
+
+
+def follow_step(c, vel, prev_vel, acc_low, dt, started, xp=jp):
+  """The chair's acceleration (m/s^2, world) from two trunk velocities
+  `dt` s apart, low-passed at `horizontal_follow_hz` (0: stays 0);
+  `started` False (the first control step; `prev_vel` may then be None):
+  no new sample."""
+  if not c.horizontal_follow_hz > 0:
+    return xp.zeros(3)
+  if prev_vel is None:
+    prev_vel = vel
+  acc = xp.where(started, (xp.asarray(vel) - xp.asarray(prev_vel)) / dt, 0.0)
+  alpha = 1.0 - math.exp(-2.0 * math.pi * float(c.horizontal_follow_hz) * dt)
+  return acc_low + alpha * (acc - acc_low)
+
+
 def seat_velocity_step(c, seat_z, prev_z, v_low, dt, started):
   """The seat's vertical velocity (m/s) from two heights `dt` s apart,
   high-passed (`skyhook_hp_hz`): returns (high-passed, new low-passed
@@ -169,11 +263,20 @@ def active_force(c, leveling, seat_velocity_hp, stroke_rate,
           - c.skyhook * seat_velocity_hp)
 
 
-def set_leveling(model, data, ids, structure_kg: float) -> None:
+def set_leveling(model, data, ids, structure_kg: float,
+                 horizontal_axes=None, chair_acc_low=(0.0, 0.0, 0.0)
+                 ) -> None:
   """Writes the levelling force for the model's passenger into a C MuJoCo
-  `data.ctrl` (the trip's own phases); a no-op without the suspension."""
+  `data.ctrl` (the trip's own phases), and where the seat has horizontal
+  slides their `horizontal_force` for their world axes (`chair.feedback`)
+  and the chair's low-passed acceleration; a no-op without the
+  suspension."""
   if ids.suspension_act < 0:
     return
+  sprung = structure_kg + model.body_mass[ids.passenger]
   data.ctrl[ids.suspension_act] = leveling_force(
-      structure_kg + model.body_mass[ids.passenger],
-      data.xmat[ids.trunk].reshape(3, 3), data.qpos[ids.chair_qpos[0]], np)
+      sprung, data.xmat[ids.trunk].reshape(3, 3),
+      data.qpos[ids.chair_qpos[0]], np)
+  if len(ids.horizontal_act):
+    data.ctrl[ids.horizontal_act] = horizontal_force(
+        sprung, np.asarray(horizontal_axes), np.asarray(chair_acc_low), np)

@@ -78,6 +78,7 @@ import ml_collections  # pylint: disable=wrong-import-position
 import mujoco  # pylint: disable=wrong-import-position
 import numpy as np  # pylint: disable=wrong-import-position
 
+from quadchair import chair  # pylint: disable=wrong-import-position
 from quadchair import comfort  # pylint: disable=wrong-import-position
 from quadchair import constants  # pylint: disable=wrong-import-position
 from quadchair import cpu_sim  # pylint: disable=wrong-import-position
@@ -821,6 +822,10 @@ class Trip:
     self.contacts = wheeled.LegContacts(self.model)
     self._sprung = suspension.structure_mass(self.model, self.ids.seat_body,
                                              self.ids.passenger)
+    # The horizontal slides' feed-forward state (suspension.follow_step):
+    # the last trunk velocity (None: none yet) and the chair's low-passed
+    # acceleration, m/s and m/s^2 in the world.
+    self._trunk_vel, self._chair_acc = None, np.zeros(3)
     self.rec = Recorder(self.model, self.data, self.ids, cfg.fps, cfg.width,
                         cfg.height)
     last = len(curriculum.goal_distances(env_cfg.curriculum)) - 1
@@ -843,13 +848,20 @@ class Trip:
 
   def step(self):
     """One recorded physics step under the trip's own control: the seat
-    suspension's levelling force (where there is one) on whatever the
-    phase has set."""
+    suspension's levelling force and its horizontal slides' force
+    (where there are such) on whatever the phase has set."""
     self._level()
     self.rec.step()
 
   def _level(self):
-    suspension.set_leveling(self.model, self.data, self.ids, self._sprung)
+    fb = chair.feedback(self.data, self.env.chair_plant)
+    if len(self.ids.horizontal_act):
+      self._chair_acc = suspension.follow_step(
+          self.env.config.chair.suspension, fb.trunk_vel, self._trunk_vel,
+          self._chair_acc, self.rec.dt, self._trunk_vel is not None, np)
+      self._trunk_vel = np.array(fb.trunk_vel)
+    suspension.set_leveling(self.model, self.data, self.ids, self._sprung,
+                            fb.horizontal_axes, self._chair_acc)
 
   def floor_z(self, x: float) -> float:
     return float(self.env.built.surface_height(x, 0.0, self.riser))
@@ -957,6 +969,9 @@ class Trip:
       obs, out = climber.step(self.rec, self.policy(obs))
       if bool(out["done"]):
         break
+    if len(self.ids.horizontal_act):  # the env's filter state carries on
+      self._trunk_vel = np.asarray(climber.info["trunk_vel"], float)
+      self._chair_acc = np.asarray(climber.info["chair_acc_low"], float)
     self.events["climb_steps"] = int(climber.info["step"])
     self.events["climb_end_x"] = self.trunk_x()
     if not bool(out["success"]):

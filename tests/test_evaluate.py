@@ -367,3 +367,24 @@ def test_seat_pitch_is_also_measured_from_its_set_posture(reports):
   report = evaluate.summarize(rows, evaluate.Scenario("ascent"),
                               reports["flat"][1])
   assert "on the flight" in evaluate.table(report)
+
+
+def test_the_seat_slides_travel_is_reported(zero_policy, reports):
+  """Peak travel per slide as a fraction of its stroke, and time on the
+  end stops: a 5 mm fore-aft stroke is run into its stops by the gait; no
+  slide, no number."""
+  for r in reports["flat"][0]:  # the smoke preset's seat has no slides
+    assert all(math.isnan(r[f"seat_stroke_{a}_peak"]) for a in "xyz")
+    assert math.isnan(r["seat_on_stops_s"])
+  sprung = evaluate.Scenario("ascent", riser=0.0, extra=(
+      ("chair.suspension.enabled", "True"),
+      ("chair.suspension.fore_aft_hz", "0.5"),
+      ("chair.suspension.horizontal_stroke", "0.005")))
+  rows, meta = evaluate.run_episodes(zero_policy, sprung, 1, 1, 0, False)
+  r = rows[0]
+  assert math.isnan(r["seat_stroke_y_peak"])
+  assert 0.0 < r["seat_stroke_z_peak"] < evaluate.ON_STOP
+  assert r["seat_stroke_x_peak"] >= evaluate.ON_STOP  # soft stops: past 1
+  assert 0.0 < r["seat_on_stops_s"] <= r["time_s"]
+  report = evaluate.summarize(rows, sprung, meta)
+  assert "s on the stops" in evaluate.table(report)

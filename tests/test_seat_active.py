@@ -90,7 +90,8 @@ def test_the_tilt_skyhook_target_turns_the_joint_damping_into_a_world_one():
   target equals kp (levelled target - tilt) - (d + c) (seat's world rate),
   for either facing (the seat turned for descent)."""
   plant = chair.Plant(arm_qpos=0, arm_dof=0, tilt_dof=0, trunk_pitch_dof=0,
-                      seat_body=0, slide_dof=-1, tilt_damping=100.0,
+                      trunk_vel_dof=0, seat_body=0, slide_dof=-1, seat_parent=0,
+                      horizontal_dirs=np.zeros((3, 0)), tilt_damping=100.0,
                       tilt_kp=10000.0)
   c = chair.default_config()
   c.recline, c.tilt_leveling = 0.35, True
@@ -100,7 +101,8 @@ def test_the_tilt_skyhook_target_turns_the_joint_damping_into_a_world_one():
     for _ in range(5):
       carrier, tilt_rate, tilt = rng.uniform(-0.3, 0.3, 3)
       arm = rng.uniform(0.0, 0.3)  # the targets stay inside the joint
-      fb = chair.Feedback(arm, carrier, tilt_rate, 0.0, 0.0)
+      fb = chair.Feedback(arm, carrier, tilt_rate, 0.0, 0.0,
+                          np.zeros((3, 0)), np.zeros(3))
       c.tilt_skyhook = 0.0
       level = float(chair.targets(c, 0.1, 0.2, descent, fb, plant)[3])
       c.tilt_skyhook = 700.0

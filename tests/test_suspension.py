@@ -1,6 +1,7 @@
 """The seat suspension (quadchair.suspension) in C MuJoCo: it isolates, it
 levels, and the env drives it."""
 
+import copy
 import math
 
 import mujoco
@@ -202,3 +203,214 @@ def test_the_wheeled_posture_fits_the_sprung_model(sprung_model):
   for name in ("chair_yaw", "chair_slider", "FL_lower", "chair_seat_tilt"):
     assert out[m.joint(name).qposadr[0]] == q[
         plain.joint(name).qposadr[0]], name
+
+
+@pytest.fixture(scope="module")
+def horizontal_config():
+  c = chair.default_config()
+  c.suspension.enabled = True
+  c.suspension.fore_aft_hz = 0.5
+  c.suspension.lateral_hz = 0.8
+  return c
+
+
+@pytest.fixture(scope="module")
+def horizontal_model(horizontal_config):
+  m, _ = scene.load("stairs", "ascent", sensors="toe",
+                    suspension=horizontal_config.suspension)
+  return m
+
+
+def _tilted(m, d, pitch_deg, roll_deg, yaw_deg=0.0):
+  """The trunk turned (z-y-x: yaw, nose-up pitch, roll), kinematics done."""
+  quat = np.zeros(4)
+  rot = np.zeros(9)
+  angles = np.radians([roll_deg, -pitch_deg, yaw_deg])
+  mat = (_axis_mat(2, angles[2]) @ _axis_mat(1, angles[1])
+         @ _axis_mat(0, angles[0]))
+  rot[:] = mat.reshape(-1)
+  mujoco.mju_mat2Quat(quat, rot)
+  d.qpos[3:7] = quat
+  mujoco.mj_kinematics(m, d)
+
+
+def _axis_mat(axis, angle):
+  c, s = math.cos(angle), math.sin(angle)
+  i, j = [k for k in range(3) if k != axis]
+  out = np.eye(3)
+  out[i, i], out[i, j], out[j, i], out[j, j] = c, -s, s, c
+  return out
+
+
+def test_horizontal_slides_come_first_with_their_own_springs(
+    horizontal_model, sprung_model, horizontal_config):
+  m = horizontal_model
+  base = sprung_model
+  assert (m.nq, m.nv, m.nu) == (base.nq + 2, base.nv + 2, base.nu + 2)
+  seat = m.body(constants.SEAT_BODY).id
+  names = [m.joint(j).name for j in range(m.njnt)
+           if m.jnt_bodyid[j] == seat]
+  assert names == [*suspension.HORIZONTAL, suspension.JOINT,
+                   suspension.TILT_JOINT]
+  sprung = float(m.body_subtreemass[seat])
+  for name, hz in zip(suspension.HORIZONTAL, (0.5, 0.8)):
+    j = m.joint(name).id
+    assert m.jnt_stiffness[j] == pytest.approx(
+        sprung * (2 * math.pi * hz) ** 2, rel=1e-6)
+    assert m.jnt_range[j] == pytest.approx([-0.08, 0.08])
+    assert m.actuator(name).id >= 0
+  # The keyframe still loads, every slide at its centre.
+  d = mujoco.MjData(m)
+  mujoco.mj_resetDataKeyframe(m, d, 0)
+  for name in (*suspension.HORIZONTAL, suspension.JOINT):
+    assert d.qpos[m.joint(name).qposadr[0]] == 0.0
+  one = horizontal_config.copy_and_resolve_references()
+  one.suspension.lateral_hz = 0.0
+  m1, _ = scene.load("stairs", "ascent", sensors="toe",
+                     suspension=one.suspension)
+  assert m1.nu == base.nu + 1
+  assert mujoco.mj_name2id(m1, mujoco.mjtObj.mjOBJ_JOINT,
+                           suspension.HORIZONTAL[1]) == -1
+
+
+@pytest.mark.parametrize("pitch_deg, roll_deg, arm_deg, yaw_deg",
+                         [(0, 0, 0, 0), (15, -7, 10, 0), (-20, 5, 0, 180),
+                          (25, 10, 40, 90)])
+def test_feedback_reads_the_slides_axes_as_mujoco_does(
+    horizontal_model, pitch_deg, roll_deg, arm_deg, yaw_deg):
+  m = horizontal_model
+  d = mujoco.MjData(m)
+  mujoco.mj_resetDataKeyframe(m, d, 0)
+  d.qpos[m.joint("chair_arm").qposadr[0]] = math.radians(arm_deg)
+  d.qpos[m.joint("chair_yaw").qposadr[0]] = math.radians(yaw_deg)
+  _tilted(m, d, pitch_deg, roll_deg, yaw_deg=30.0)
+  plant = chair.plant(m, m.body(constants.SEAT_BODY).id)
+  fb = chair.feedback(d, plant)
+  want = np.stack([d.xaxis[m.joint(n).id] for n in suspension.HORIZONTAL],
+                  axis=-1)
+  np.testing.assert_allclose(fb.horizontal_axes, want, atol=1e-9)
+  np.testing.assert_array_equal(fb.trunk_vel, d.qvel[:3])
+
+
+@pytest.mark.parametrize("compensated", [True, False])
+def test_compensated_the_seat_stays_centred_on_a_tilted_chair(
+    horizontal_model, compensated):
+  """The trunk held pitched 12 deg and rolled 8 deg: gravity's pull along
+  the slides, cancelled, leaves the seat at their centres; uncancelled it
+  sags the seat by m g sin(tilt) / k (into the stops at 0.5 Hz)."""
+  m = copy.deepcopy(horizontal_model)
+  # The trunk held still in the air: a huge armature on its free joint
+  # (no free fall within a step, which would unload the seat).
+  m.dof_armature[:6] = 1e9
+  ids = scene.Ids.resolve(m, scene.stairs.build(scene.spec_from("stairs")))
+  plant = chair.plant(m, ids.seat_body)
+  structure = suspension.structure_mass(m, ids.seat_body, ids.passenger)
+  d = mujoco.MjData(m)
+  mujoco.mj_resetDataKeyframe(m, d, 0)
+  d.qpos[2] += 0.3  # clear of the floor
+  _tilted(m, d, 12.0, 8.0)
+  for _ in range(1000):  # 5 s
+    fb = chair.feedback(d, plant)
+    suspension.set_leveling(m, d, ids, structure,
+                            fb.horizontal_axes if compensated
+                            else np.zeros((3, 2)))
+    mujoco.mj_step(m, d)
+  slides = [abs(d.qpos[m.joint(n).qposadr[0]]) for n in suspension.HORIZONTAL]
+  assert abs(d.qpos[m.joint(suspension.JOINT).qposadr[0]]) < 0.01  # levelled
+  if compensated:
+    assert max(slides) < 0.005  # m
+  else:
+    assert min(slides) > 0.03  # m
+
+
+def test_the_env_compensates_the_horizontal_slides():
+  """CpuSim runs the env's own control: the slides' actuators carry the
+  gravity pull along them and the chair's low-passed acceleration."""
+  from conftest import tiny_config  # pylint: disable=import-outside-toplevel
+
+  import jax  # pylint: disable=import-outside-toplevel
+
+  from quadchair import cpu_sim  # pylint: disable=import-outside-toplevel
+
+  cfg = tiny_config()
+  sc = cfg.env.chair.suspension
+  sc.enabled, sc.fore_aft_hz, sc.lateral_hz = True, 0.5, 0.5
+  sc.horizontal_follow_hz = 0.5
+  sim = cpu_sim.CpuSim(cfg.env)
+  m, ids = sim.model, sim.env.ids
+  sim.reset(jax.random.PRNGKey(0), overrides={"mass": 57.0})
+  for _ in range(25):  # 0.5 s, the gait ramping in
+    sim.step(np.zeros(sim.env.action_size))
+  d = sim.data
+  sprung = suspension.structure_mass(m, ids.seat_body, ids.passenger) + 57.0
+  fb = chair.Feedback(*map(np.float32,
+                           chair.feedback(d, sim.env.chair_plant)))
+  ctrl, updates = sim.controller.control(
+      sim.info, np.float32(d.xpos[ids.trunk]),
+      np.float32(d.xmat[ids.trunk]).reshape(3, 3),
+      np.zeros(sim.env.action_size, np.float32), fb)
+  axes = np.stack([d.xaxis[m.joint(n).id] for n in suspension.HORIZONTAL],
+                  axis=-1)
+  assert np.abs(axes[2]).min() > 1e-3  # the gait tilts the chair
+  acc_low = np.asarray(updates["chair_acc_low"])
+  assert np.abs(acc_low).max() > 1e-3  # the gait ramping in
+  np.testing.assert_allclose(
+      np.asarray(ctrl)[ids.horizontal_act],
+      sprung * (suspension.G * axes[2] + acc_low @ axes), rtol=1e-3,
+      atol=1e-3)
+  # The filter as specified: one step of the low-pass on the velocity's
+  # finite difference.
+  want = suspension.follow_step(cfg.env.chair.suspension, fb.trunk_vel,
+                                sim.info["trunk_vel"],
+                                sim.info["chair_acc_low"],
+                                cfg.env.tg_dt, True, np)
+  np.testing.assert_allclose(acc_low, want, rtol=1e-4, atol=1e-5)
+
+
+@pytest.mark.parametrize("follow_hz", [0.0, 0.5])
+def test_the_feed_forward_keeps_the_seat_off_its_stops_when_speeding_up(
+    horizontal_model, follow_hz):
+  """The trunk driven forward at 1.5 m/s^2 for 3 s: on the 0.5 Hz spring
+  alone the seat lags a / w^2 = 15 cm, onto its 8 cm stop; with the
+  chair's low-passed acceleration carried it stays within 2 cm."""
+  m = copy.deepcopy(horizontal_model)
+  m.dof_armature[:6] = 1e9  # the trunk moves as driven (force / armature)
+  ids = scene.Ids.resolve(m, scene.stairs.build(scene.spec_from("stairs")))
+  plant = chair.plant(m, ids.seat_body)
+  structure = suspension.structure_mass(m, ids.seat_body, ids.passenger)
+  c = suspension.default_config()
+  c.horizontal_follow_hz = follow_hz
+  d = mujoco.MjData(m)
+  mujoco.mj_resetDataKeyframe(m, d, 0)
+  d.qpos[2] += 0.3
+  mujoco.mj_forward(m, d)
+  dt = m.opt.timestep
+  prev, acc_low = None, np.zeros(3)
+  x = m.joint(suspension.HORIZONTAL[0]).qposadr[0]
+  peak = 0.0
+  d.qfrc_applied[0] = 1.5 * 1e9  # N: 1.5 m/s^2 forward
+  for _ in range(600):
+    fb = chair.feedback(d, plant)
+    acc_low = suspension.follow_step(c, fb.trunk_vel, prev, acc_low, dt,
+                                     prev is not None, np)
+    prev = np.array(fb.trunk_vel)
+    suspension.set_leveling(m, d, ids, structure, fb.horizontal_axes,
+                            acc_low)
+    mujoco.mj_step(m, d)
+    peak = max(peak, abs(d.qpos[x]))
+  if follow_hz:
+    assert abs(d.qpos[x]) < 0.02 and peak < 0.06
+  else:
+    assert peak > 0.075
+
+
+@pytest.mark.parametrize("key, value", [("fore_aft_hz", -0.5),
+                                        ("lateral_hz", -1.0),
+                                        ("horizontal_follow_hz", -0.5),
+                                        ("horizontal_damping_ratio", -0.1),
+                                        ("horizontal_stroke", 0.0)])
+def test_bad_horizontal_settings_name_the_key(key, value):
+  c = chair.default_config()
+  c.suspension[key] = value
+  with pytest.raises(ValueError, match=f"chair.suspension.{key}"):
+    chair.check(c)

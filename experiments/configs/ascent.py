@@ -23,7 +23,8 @@ each measured in experiments/learnability.md:
   (`chair.tilt_skyhook`); the seat rides a levelled spring, 0.8 Hz, +-15
   cm, whose actuator damps the seat's own vertical velocity
   (`chair.suspension`, experiments/seat_suspension.md and
-  experiments/seat_active.md);
+  experiments/seat_active.md), and a fore-aft spring, 1 Hz, +-12 cm, whose
+  actuator carries gravity's pull along it (experiments/seat_horizontal.md);
 - training only: a chair, passenger or trunk touch is penalised instead of
   ending the episode (evaluation still counts it as a failure), and the top
   level's riser jitter only goes down (the chair clears 12 cm, not 14);
@@ -51,6 +52,8 @@ def get_config():
   env.chair.suspension.natural_hz = 0.8
   env.chair.suspension.stroke = 0.15  # m
   env.chair.suspension.skyhook = 200.0  # N s/m
+  env.chair.suspension.fore_aft_hz = 1.0
+  env.chair.suspension.horizontal_stroke = 0.12  # m
   env.termination.touch = False  # training only: see the reward's touch
   env.reward = rewards.default_config("shaped")
   env.reward.scales.touch = -1000.0  # per second of touching
