@@ -3,6 +3,7 @@
   python experiments/seat_active.py rig
   python experiments/seat_active.py sweep --task ascent [--episodes 10]
       [--policy models/policies/ascent] [--group vertical|horizontal]
+  python experiments/seat_active.py chain --task ascent [--setting ROW]
 
 `rig`: the chair's seat on a mount that a prescribed motion pitches or
 heaves (RIG, C MuJoCo at the env's 5 ms step, the controllers called each
@@ -16,12 +17,17 @@ tests/test_seat_active.py checks the same rig.
 `sweep`: a policy at full difficulty (quadchair.evaluate's Worker, C
 MuJoCo) under each chair setting of a group (GROUPS): `vertical`, from the
 passive-spring chair (tilt levelling, passive 0.5 Hz spring) to the
-presets' active seat; `horizontal`, the presets' active seat with the
-seat's fore-aft and lateral slides (`chair.suspension.fore_aft_hz`,
-`lateral_hz`). Prints a markdown table of success, seat a_w z (ISO 2631-1
+presets' active seat; `horizontal`, that active seat with the seat's
+fore-aft and lateral slides (`chair.suspension.fore_aft_hz`, `lateral_hz`;
+experiments/seat_horizontal.md; the presets since: fore-aft 1 Hz, +-12
+cm). Prints a markdown table of success, seat a_w z (ISO 2631-1
 Wk, r.m.s. over the episode, in the seat's own axes), a_w x and y (Wd),
 the comfort vector sum a_v, the seat's pitch from its set posture on the
 flight, the slides' peak travel and the time they spent on their stops.
+
+`chain`: one episode under one setting of a group, the seat's ISO 2631-1
+a_w measured along the chain trunk -> chair arm -> seat, and the seat's
+weighted horizontal spectra's peaks: where the fore-aft shaking comes from.
 """
 
 import argparse
@@ -209,15 +215,16 @@ SHIPPED = (("chair.recline", "0.35"), ("chair.tilt_leveling", "True"),
            ("chair.suspension.skyhook", "0"))
 
 
-# The presets' chair (experiments/configs/ascent.py), spelt out so that a
-# policy trained before it is evaluated with it too.
-PRESETS = SHIPPED + RECLINED + (("chair.suspension.skyhook", "200"),)
+# The active seat of experiments/seat_active.md (the presets before the
+# fore-aft spring), spelt out so that a policy trained with another chair
+# is evaluated with it too.
+ACTIVE = SHIPPED + RECLINED + (("chair.suspension.skyhook", "200"),)
 FORE_AFT = (("chair.suspension.fore_aft_hz", "0.5"),)
 STIFF = (("chair.suspension.fore_aft_hz", "1.0"),)
 LONG = (("chair.suspension.horizontal_stroke", "0.12"),)
 FOLLOW = (("chair.suspension.horizontal_follow_hz", "0.6"),)
 HORIZONTAL = {
-    "presets' active seat": (),
+    "active seat": (),
     "+ fore-aft 0.5 Hz": FORE_AFT,
     "+ fore-aft 0.5 Hz, follow 0.6 Hz": FORE_AFT + FOLLOW,
     "+ fore-aft 0.7 Hz, +-12 cm": (("chair.suspension.fore_aft_hz", "0.7"),)
@@ -228,7 +235,7 @@ HORIZONTAL = {
     "+ fore-aft and lateral 0.5 Hz": FORE_AFT + (
         ("chair.suspension.lateral_hz", "0.5"),),
 }
-GROUPS = {"vertical": (SHIPPED, SETTINGS), "horizontal": (PRESETS, HORIZONTAL)}
+GROUPS = {"vertical": (SHIPPED, SETTINGS), "horizontal": (ACTIVE, HORIZONTAL)}
 
 
 def _worst(rows, key) -> str:
@@ -266,6 +273,70 @@ def sweep(policy, task: str, episodes: int, group: str = "vertical") -> str:
   return "\n".join(lines)
 
 
+CHAIN = (("trunk", "trunk"), ("chair arm", "chair_arm"),
+         ("seat body", "chair_seat"))
+
+
+def chain(policy, task: str, group: str, setting: str) -> str:
+  """ISO 2631-1 a_w along the chain trunk -> chair arm -> seat for one
+  episode (seed 0) of `policy` under a sweep setting: each body origin's
+  acceleration (second difference of its position over the 5 ms physics
+  steps) in the seat's axes, Wd / Wd / Wk weighted, beside the seat
+  accelerometer's; and the seat's weighted fore-aft and lateral spectra's
+  largest peaks."""
+  from quadchair import comfort  # pylint: disable=import-outside-toplevel
+  from quadchair import evaluate  # pylint: disable=import-outside-toplevel
+
+  base, settings = GROUPS[group]
+  worker = evaluate.Worker(policy, evaluate.Scenario(
+      task, extra=base + settings[setting]))
+  sim = worker.sim
+  m = sim.model
+  site = m.sensor_objid[m.sensor(comfort.SEAT_ACC_SENSOR).id]
+  bodies = [m.body(name).id for _, name in CHAIN]
+  pos, rot, probe = [], [], []
+
+  def record(d):
+    pos.append([d.xpos[b].copy() for b in bodies])
+    rot.append(d.site_xmat[site].reshape(3, 3).copy())
+    probe.append(worker._seat.acceleration(d))  # pylint: disable=protected-access
+
+  obs = sim.reset(jax.random.PRNGKey(0))
+  while True:
+    obs, out, _ = sim.step(worker._policy(obs), after_physics=record)  # pylint: disable=protected-access
+    if bool(out["done"]):
+      break
+  dt = m.opt.timestep
+  fs = 1.0 / dt
+
+  def weighted(acc):  # (n, 3) in the seat's axes -> a_w x, y, z
+    return [comfort.rms(comfort.weight(acc[:, i], fs, kind))
+            for i, kind in enumerate(comfort.SEAT_AXES)]
+
+  rot = np.array(rot)
+  lines = [f"{task}, {policy}, {setting}, seed 0"
+           f" (success {bool(out['success'])}, {len(probe) * dt:.2f} s):", "",
+           "| point | a_w x (Wd) | a_w y (Wd) | a_w z (Wk) |",
+           "| --- | --- | --- | --- |"]
+  p = np.array(pos)
+  for i, (label, _) in enumerate(CHAIN):
+    acc = np.gradient(np.gradient(p[:, i], dt, axis=0), dt, axis=0)
+    row = weighted(np.einsum("nji,nj->ni", rot, acc))
+    lines.append(f"| {label} | " + " | ".join(f"{v:.2f}" for v in row) + " |")
+  seat = np.array(probe)
+  lines.append("| seat accelerometer | "
+               + " | ".join(f"{v:.2f}" for v in weighted(seat)) + " |")
+  freq = np.fft.rfftfreq(len(seat), dt)
+  gain = comfort.response("Wd", np.maximum(freq, 1e-3))
+  for i, axis in ((0, "fore-aft"), (1, "lateral")):
+    x = seat[:, i] - seat[:, i].mean()
+    spec = np.abs(np.fft.rfft(x * np.hanning(len(x)))) * gain
+    top = freq[np.argsort(spec)[-4:][::-1]]
+    lines.append(f"\nseat {axis}: Wd-weighted spectrum's largest peaks at "
+                 + ", ".join(f"{f:.2f}" for f in top) + " Hz")
+  return "\n".join(lines)
+
+
 def main(argv=None) -> int:
   p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
   sub = p.add_subparsers(dest="cmd", required=True)
@@ -276,15 +347,27 @@ def main(argv=None) -> int:
   s.add_argument("--episodes", type=int, default=10)
   s.add_argument("--policy", type=pathlib.Path, default=None)
   s.add_argument("--group", choices=tuple(GROUPS), default="vertical")
+  c = sub.add_parser("chain", help="a_w from the trunk to the seat")
+  c.add_argument("--task", choices=("ascent", "descent"), required=True)
+  c.add_argument("--policy", type=pathlib.Path, default=None)
+  c.add_argument("--group", choices=tuple(GROUPS), default="horizontal")
+  c.add_argument("--setting", default="active seat",
+                 help="a row name of the group (default: %(default)s)")
   args = p.parse_args(argv)
   if args.cmd == "rig":
     if any(hz <= 0 for hz in args.hz):
       raise SystemExit("--hz: frequencies must be > 0")
     print(rig_tables(args.hz))
     return 0
+  policy = args.policy or ROOT / "models/policies" / args.task
+  if args.cmd == "chain":
+    if args.setting not in GROUPS[args.group][1]:
+      raise SystemExit(f"--setting {args.setting!r}: use one of"
+                       f" {list(GROUPS[args.group][1])}")
+    print(chain(policy, args.task, args.group, args.setting))
+    return 0
   if args.episodes < 1:
     raise SystemExit("--episodes: use 1 or more")
-  policy = args.policy or ROOT / "models/policies" / args.task
   print(sweep(policy, args.task, args.episodes, args.group))
   return 0
 
