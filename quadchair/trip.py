@@ -685,15 +685,21 @@ class Wheels:
             f"{self.rec.phase} did not stop within {DRIVE_MAX_S} s")
     self.hold(REST_S)
 
+  def brake(self):
+    """A control to call before each physics step that holds every wheel
+    at the angle it has now."""
+    d, q = self.data, self._wheel_q
+    angles = d.qpos[q].copy()
+    return lambda: wheeled.set_wheels(
+        d, self.ids, wheeled.hold_speed(d.qpos[q], angles))
+
   def hold(self, seconds: float, legs=None):
     """Holds the current leg targets (or `legs`) and the wheels' angles."""
-    d = self.data
-    hold = d.qpos[self._wheel_q].copy()
+    brake = self.brake()
     for _ in range(int(round(seconds / self.rec.dt))):
       if legs is not None:
-        wheeled.set_legs(d, self.ids, legs)
-      wheeled.set_wheels(d, self.ids, wheeled.hold_speed(
-          d.qpos[self._wheel_q], hold))
+        wheeled.set_legs(self.data, self.ids, legs)
+      brake()
       self.step()
 
 
@@ -904,10 +910,7 @@ class Trip:
                             self.descent)
     self._set_scene()
     mujoco.mj_forward(m, d)
-    wheel_q = self.wheels._wheel_q  # pylint: disable=protected-access
-    hold = d.qpos[wheel_q].copy()
-    self._settle_unrecorded(START_SETTLE_S, lambda: wheeled.set_wheels(
-        d, self.ids, wheeled.hold_speed(d.qpos[wheel_q], hold)))
+    self._settle_unrecorded(START_SETTLE_S, self.wheels.brake())
 
   def place_walking(self, x: float, settle_s: float = START_SETTLE_S):
     """In the env's walking stance at plan position `x`, at rest."""
