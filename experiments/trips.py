@@ -5,7 +5,9 @@
 
 For each task, `quadchair.trip` (drive, detect the stairs, transform, climb,
 transform back, drive on) with models/policies/TASK on the paper's straight
-staircase, seeds 0..N-1; seed 0 also records trip.mp4. Writes each trip's
+staircase, seeds 0..N-1, with the env settings the policy's card was
+evaluated with (its eval.json's `eval_override`, such as the chair's
+controllers and springs); seed 0 also records trip.mp4. Writes each trip's
 report under OUT/TASK/SEED/ and the table (success with its 95 % Wilson
 interval, how the failures ended, per-phase seat comfort) to
 experiments/trips.md. No number in it is typed by hand: rerun this script.
@@ -38,19 +40,32 @@ def one_trip(job) -> dict:
   interrupted or per-task run resumes."""
   task, seed, riser, policy_dir, out, fps, noise, settle_s = job
   done = out / task / str(seed) / "report.json"
-  stamp = json.dumps([_stamp(policy_dir), riser, noise, settle_s])
+  overrides = card_overrides(policy_dir)
+  stamp = json.dumps([_stamp(policy_dir), riser, noise, settle_s,
+                      overrides])
   if done.is_file():
     report = json.loads(done.read_text())
     if report.get("trips_stamp") == stamp:
       return report
   cfg = trip.TripConfig(task=task, spec=trip.trip_spec(riser=riser),
                         seed=seed, fps=fps, start_noise=tuple(noise),
-                        settle_s=settle_s)
+                        settle_s=settle_s, env_overrides=overrides)
   policy, env_cfg = trip.load_policy(policy_dir, task)
   report = trip.run(cfg, policy, env_cfg, done.parent, str(policy_dir))
   report["trips_stamp"] = stamp
   done.write_text(json.dumps(report, indent=1))
   return report
+
+
+def card_overrides(policy_dir: pathlib.Path) -> tuple:
+  """The env settings the policy's card was evaluated with beyond its
+  trained config (eval.json's `eval_override`, experiments/ship.py), so
+  the trip runs the system the card describes."""
+  card = policy_dir / "eval.json"
+  if not card.is_file():
+    return ()
+  return tuple(tuple(kv) for kv in
+               json.loads(card.read_text()).get("eval_override", []))
 
 
 def _stamp(policy_dir: pathlib.Path) -> str:

@@ -2,7 +2,7 @@
 
   python -m quadchair.trip --task ascent --policy models/policies/ascent \\
       --out runs/trip_ascent [--seed 0] [--mass 57] [--riser 0.12] \\
-      [--climb-goal-index I] [--fps 10] [--no-video]
+      [--climb-goal-index I] [--fps 10] [--no-video] [--set KEY=VALUE ...]
 
 writes OUT/report.json and OUT/trip.mp4; exits 0 when the trip reached its
 goal, 1 when it did not, 2 on bad input.
@@ -79,6 +79,7 @@ import mujoco  # pylint: disable=wrong-import-position
 import numpy as np  # pylint: disable=wrong-import-position
 
 from quadchair import chair  # pylint: disable=wrong-import-position
+from quadchair import config as config_lib  # pylint: disable=wrong-import-position
 from quadchair import comfort  # pylint: disable=wrong-import-position
 from quadchair import constants  # pylint: disable=wrong-import-position
 from quadchair import cpu_sim  # pylint: disable=wrong-import-position
@@ -155,6 +156,10 @@ class TripConfig:
   # nominal start on the corridor's centre line; 0 = the nominal start.
   start_noise: tuple = (0.0, 0.0, 0.0)
   settle_s: float = SETTLE_S  # s, the post-climb TG ramp-down
+  # (dotted key under env, raw value) pairs set on the policy's trained env
+  # config, as the evaluator's --eval-override (a card's `eval_override`):
+  # what the policy does not command, such as the chair's controllers.
+  env_overrides: tuple = ()
   fps: float = 10.0  # video frames per simulated second; 0 = no video
   width: int = 480
   height: int = 360
@@ -178,12 +183,21 @@ class TripConfig:
           f"climb_goal_index={self.climb_goal_index}: must be >= 0")
 
 
-def env_config(task: str, spec: stairs.StairSpec, base=None):
+def env_config(task: str, spec: stairs.StairSpec, base=None,
+               overrides=()):
   """The stair env's config on the trip scene; `base` = a trained env's
-  (fields added since it was trained take their defaults)."""
+  (fields added since it was trained take their defaults), `overrides`
+  (dotted key under env, raw value) pairs set on it."""
   c = env_lib.default_config(task if base is None else base.task)
   if base is not None:
     c.update(base.to_dict())
+  if overrides:
+    try:
+      c = config_lib.apply_overrides(
+          ml_collections.ConfigDict({"env": c.to_dict()}),
+          [(f"env.{k}", v) for k, v in overrides]).env
+    except config_lib.ConfigError as e:
+      raise TripError(str(e)) from None
   if c.task != task:
     raise TripError(
         f"the policy was trained for {c.task!r}, not {task!r}: run the trip"
@@ -819,7 +833,7 @@ class Trip:
     self.cfg = cfg
     self.policy = policy
     self.descent = cfg.task == "descent"
-    env_cfg = env_config(cfg.task, cfg.spec, env_cfg)
+    env_cfg = env_config(cfg.task, cfg.spec, env_cfg, cfg.env_overrides)
     self.env = env_lib.StairEnv(env_cfg)
     self.model = copy.deepcopy(self.env.mj_model)
     self.data = mujoco.MjData(self.model)
@@ -1047,6 +1061,7 @@ class Trip:
             "seat_pitch": math.degrees(wheeled.TRANSITION_MAX_SEAT_PITCH),
         },
         "events": self.events,
+        "env_overrides": [list(kv) for kv in self.cfg.env_overrides],
         "passenger_kg": self.cfg.mass,
         "riser_m": self.riser,
         "seed": self.cfg.seed,
@@ -1131,12 +1146,23 @@ def main(argv=None):
   p.add_argument("--fps", type=float, default=10.0,
                  help="video frames per simulated second (default: 10)")
   p.add_argument("--no-video", action="store_true", help="no trip.mp4")
+  p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                 help="env setting on top of the policy's trained config,"
+                 " e.g. chair.suspension.fore_aft_hz=1.0 (repeatable; a"
+                 " model card's eval_override)")
   args = p.parse_args(argv)
   try:
+    sets = []
+    for item in args.set:
+      key, eq, value = item.partition("=")
+      if not eq or not key:
+        raise TripError(f"--set {item!r}: give KEY=VALUE")
+      sets.append((key, value))
     cfg = TripConfig(task=args.task, spec=trip_spec(riser=args.riser),
                      mass=args.mass, seed=args.seed,
                      climb_goal_index=args.climb_goal_index,
-                     fps=0.0 if args.no_video else args.fps)
+                     fps=0.0 if args.no_video else args.fps,
+                     env_overrides=tuple(sets))
     policy, env_cfg = load_policy(args.policy, args.task)
     report = run(cfg, policy, env_cfg, args.out, str(args.policy))
   except (TripError, checkpoint.CheckpointError, stairs.StairError,

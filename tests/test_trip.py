@@ -176,6 +176,18 @@ def test_only_the_trips_own_phases_level_the_seat():
   assert abs(t.data.ctrl[act] - want) < 0.05 * want  # one step later
 
 
+def test_env_overrides_set_what_the_policy_does_not_command():
+  """A card's evaluation settings (here the presets' seat springs) reach
+  the trip's env and its report."""
+  sets = (("chair.suspension.enabled", "True"),
+          ("chair.suspension.fore_aft_hz", "1.0"))
+  t = trip.Trip(trip.TripConfig(fps=0, env_overrides=sets))
+  assert t.env.config.chair.suspension.fore_aft_hz == 1.0
+  assert len(t.ids.horizontal_act) == 1
+  assert t.report()["env_overrides"] == [list(kv) for kv in sets]
+  t.close()
+
+
 @pytest.mark.slow
 def test_start_noise_moves_the_start_by_seed():
   """With start noise each seed starts elsewhere (within the bounds); seed
@@ -343,6 +355,10 @@ def test_cli_descent_runs_every_phase_backwards(cli_descent):
         (["--fps", "-1"], "fps=-1.0"),
         (["--climb-goal-index", "-1"], "climb_goal_index=-1"),
         (["--climb-goal-index", "99"], "climb_goal_index must lie in"),
+        (["--set", "chair.suspension.fore_aft"],
+         "--set 'chair.suspension.fore_aft': give KEY=VALUE"),
+        (["--set", "chair.suspension.fore_aft=1"],
+         "unknown config key 'env.chair.suspension.fore_aft'"),
     ],
 )
 def test_cli_bad_numbers_are_one_line(zero_policy, tmp_path, capsys, argv,
