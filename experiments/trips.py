@@ -156,7 +156,9 @@ def main():
   x, y, yaw = args.start_noise
   text = ("# Whole trips with the shipped policies\n\nWritten by\n\n    "
           + cmd + "\n\nfrom `quadchair.trip`'s reports (OUT/TASK/SEED/"
-          "report.json), policies from models/policies/. Each seed starts"
+          "report.json), policies from models/policies/, each with the env"
+          " settings its card was evaluated with (eval.json's"
+          " `eval_override`). Each seed starts"
           f" within +-{x:g} m along, +-{y:g} m across the corridor and"
           f" +-{yaw:g} deg of yaw of the nominal start; the post-climb TG"
           f" ramp-down takes {args.settle_s:g} s (the trip's default is"
