@@ -176,7 +176,9 @@ class Ids:
   chair_act: np.ndarray  # (8,)
   chair_qpos: np.ndarray  # (8,)
   suspension_act: int  # the seat suspension's levelling force; -1: none
-  horizontal_act: np.ndarray  # (2,) its fore-aft, lateral slides; (0,): none
+  # the actuators of its horizontal slides (suspension.HORIZONTAL present,
+  # in that order): (0,), (1,) or (2,)
+  horizontal_act: np.ndarray
   box_mocap: np.ndarray  # (nbox,) mocap ids of StairScene.solid_boxes
   goal_mocap: int
   body_geoms: np.ndarray  # geoms whose touching the stairs is a failure
