@@ -34,6 +34,7 @@ import time
 import numpy as np
 
 from quadchair import comfort
+from quadchair import suspension
 from quadchair import validation
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -45,8 +46,7 @@ SET_TILT_KEYS = tuple(
     f"seat_pitch_from_set_{part}{stat}_deg"
     for part in ("", "flight_") for stat in ("peak", "rms")) + ("flight_s",)
 # The seat's slides (quadchair.suspension) by axis, for `Worker._strokes`.
-SLIDES = {"x": "chair_suspension_x", "y": "chair_suspension_y",
-          "z": "chair_suspension"}
+SLIDES = dict(zip("xyz", (*suspension.HORIZONTAL, suspension.JOINT)))
 STROKE_KEYS = tuple(f"seat_stroke_{a}_peak" for a in SLIDES) + (
     "seat_on_stops_s",)
 ON_STOP = 0.98  # of the stroke: a slide this far out is on its end stop

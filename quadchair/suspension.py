@@ -33,7 +33,7 @@ passive damper stays in the model: with the actuator off it is a passive
 suspension.
 
 `fore_aft_hz` / `lateral_hz` (> 0) add the seat's horizontal isolation
-(experiments/seat_active.md): a slide along the chair-yaw frame's x / y
+(experiments/seat_horizontal.md): a slide along the chair-yaw frame's x / y
 before the vertical one, a passive spring-damper at that natural frequency
 (`horizontal_damping_ratio`, end stops at +-`horizontal_stroke`), and a
 force actuator that cancels gravity's pull along it (`horizontal_force`;
