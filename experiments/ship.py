@@ -17,7 +17,8 @@ file is typed by hand: rerun this script to refresh them.
 
 `--eval-override KEY=VALUE` (env keys, as the evaluator's
 --config.env.KEY=VALUE) sets what the policy does not command, such as the
-chair's controller, in every evaluation; the card names each one, and
+chair's controller, in every evaluation (`TASK:KEY=VALUE`: in that task's
+only, after the shared ones); the card names each one, and
 eval.json keeps them, so the CI replay (tests/test_shipped_policies.py)
 evaluates the same system.
 """
@@ -38,6 +39,7 @@ sys.path.insert(0, str(ROOT))
 
 from quadchair import checkpoint  # pylint: disable=wrong-import-position
 from quadchair import compat  # pylint: disable=wrong-import-position
+from quadchair.env import TASKS  # pylint: disable=wrong-import-position
 
 compat.import_mjx_quietly()
 
@@ -91,12 +93,30 @@ def _evaluate(policy, task, episodes, workers, extra=(), **overrides):
   return report, rows
 
 
-def _override(text: str) -> tuple[str, str]:
+def _override(text: str) -> tuple[str | None, str, str]:
+  """(task or None for every task, key, value) from [TASK:]KEY=VALUE."""
   key, sep, value = text.partition("=")
+  task, colon, bare = key.partition(":")
+  if colon:
+    key = bare
+    if task not in TASKS:
+      raise argparse.ArgumentTypeError(
+          f"{text!r}: the task before ':' must be one of {', '.join(TASKS)}")
   if not sep or not key:
     raise argparse.ArgumentTypeError(
-        f"{text!r}: give KEY=VALUE, e.g. chair.tilt_leveling=True")
-  return key, value
+        f"{text!r}: give [TASK:]KEY=VALUE, e.g. chair.tilt_leveling=True")
+  return (task if colon else None), key, value
+
+
+def task_overrides(overrides, task: str) -> tuple:
+  """The (key, value) pairs of `overrides` (`_override`'s triples) that
+  apply to `task`, one per key where it first appears: a task's own
+  setting replaces a shared one, and of two for one key the later wins."""
+  merged = {}
+  for t, k, v in sorted(overrides, key=lambda o: o[0] is not None):
+    if t in (None, task):
+      merged[k] = v
+  return tuple(merged.items())
 
 
 def _untrained(env_cfg: dict, extra) -> list:
@@ -232,7 +252,7 @@ def ship(task, workdir, args) -> str:
   shutil.copyfile(pathlib.Path(workdir) / "metrics.jsonl",
                   out / "metrics.jsonl")
   train = _training(pathlib.Path(workdir))
-  extra = args.eval_override
+  extra = task_overrides(args.eval_override, task)
   full, rows = _evaluate(out, task, args.episodes, args.workers, extra)
   risers = [(r, _evaluate(out, task, args.cell_episodes, args.workers,
                           extra, riser=r)[0]) for r in RISERS]

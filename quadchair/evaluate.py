@@ -180,6 +180,14 @@ def _dominant_frequency(signal, dt):
   return float(freq[int(np.argmax(spec))])
 
 
+def stroke_used(q, ranges) -> np.ndarray:
+  """Slide positions `q` (m, (..., k)) as fractions of the stroke on their
+  side, for the k slides' joint `ranges` ((k, 2) m: below and above mid
+  stroke, which may differ): 1 on an end stop."""
+  lo, hi = np.asarray(ranges, float).T
+  return np.where(q >= 0, q / hi, q / lo)
+
+
 class Worker:
   """A CpuSim and a policy, reused across the episodes of one process."""
 
@@ -310,15 +318,15 @@ class Worker:
     }
 
   def _strokes(self, q):
-    """Peak travel of each seat slide as a fraction of its stroke (1: on
-    its end stop; NaN without the slide), and the seconds any slide spent
-    on a stop (ON_STOP), from the (physics steps, slides) positions `q`."""
+    """Peak travel of each seat slide as a fraction of its stroke that way
+    (1: on its end stop; NaN without the slide), and the seconds any slide
+    spent on a stop (ON_STOP), from the (physics steps, slides) positions
+    `q`."""
     out = {f"seat_stroke_{a}_peak": math.nan for a in SLIDES}
     if not self._slides or not len(q):
       out["seat_on_stops_s"] = math.nan if not self._slides else 0.0
       return out
-    stroke = np.array([j.range[1] for j in self._slides.values()])
-    used = np.abs(q) / stroke
+    used = stroke_used(q, [j.range for j in self._slides.values()])
     for a, peak in zip(self._slides, used.max(axis=0)):
       out[f"seat_stroke_{a}_peak"] = float(peak)
     out["seat_on_stops_s"] = float(np.sum(np.any(used >= ON_STOP, axis=1))

@@ -15,7 +15,8 @@ footrest, armrests and passenger, and it needs room: the seat body is
 raised by the stroke, so at full compression it sits where the MJCF puts
 it, just above the chair's yaw disc. The joint is a spring-damper, stiffness
 k = m0 (2 pi f)^2 and damping 2 zeta m0 (2 pi f) for the MJCF's sprung mass
-m0 (65 kg with the 57 kg passenger), with end stops at +-`stroke`. A force
+m0 (65 kg with the 57 kg passenger), with end stops `stroke` below and
+`rebound_stroke` above mid stroke (experiments/seat_stroke.md). A force
 actuator beside it (`leveling_force`) carries the sprung weight along the
 slide, so the spring sits at mid stroke for any passenger: an air spring
 whose pressure is set for the load, as seat suspensions level. It acts
@@ -77,7 +78,10 @@ def default_config() -> ml_collections.ConfigDict:
   c.enabled = False
   c.natural_hz = 0.5  # Hz, with the MJCF's sprung mass
   c.damping_ratio = 0.6  # of critical, relative (seat against chair)
-  c.stroke = 0.1  # m, either way from mid stroke
+  c.stroke = 0.1  # m, down from mid stroke (and up, unless rebound_stroke)
+  # m up from mid stroke; 0: the same as `stroke`. The seat body is raised
+  # by `stroke` only, so a longer rebound costs no seat height.
+  c.rebound_stroke = 0.0
   c.force_max = 2000.0  # N, the levelling actuator's range (0 .. max)
   c.skyhook = 0.0  # N s/m on the seat's world vertical velocity; 0: passive
   c.skyhook_hp_hz = 0.3  # Hz, high-pass on that velocity
@@ -99,7 +103,7 @@ def check(c) -> None:
   for name in ("natural_hz", "stroke", "force_max"):
     if not float(c[name]) > 0:
       raise ValueError(f"chair.suspension.{name}={c[name]}: use a value > 0")
-  for name in ("damping_ratio", "skyhook", "fore_aft_hz", "lateral_hz",
+  for name in ("damping_ratio", "rebound_stroke", "skyhook", "fore_aft_hz", "lateral_hz",
                "horizontal_damping_ratio", "horizontal_follow_hz"):
     if not float(c[name]) >= 0:
       raise ValueError(f"chair.suspension.{name}={c[name]}: use a value >= 0")
@@ -122,6 +126,11 @@ def spring(c, sprung_mass: float, axis: str = "z") -> tuple[float, float]:
   }[axis]
   w = 2.0 * math.pi * float(hz)
   return sprung_mass * w * w, 2.0 * float(zeta) * sprung_mass * w
+
+
+def travel(c) -> tuple[float, float]:
+  """(down, up) m: the vertical slide's range from mid stroke."""
+  return float(c.stroke), float(c.rebound_stroke or c.stroke)
 
 
 def horizontal_slides(c) -> tuple[str, ...]:
@@ -163,7 +172,8 @@ def add_to_spec(spec: mujoco.MjSpec, c) -> None:
         stiffness=[h_stiffness, 0.0, 0.0], damping=[h_damping, 0.0, 0.0])
   body.add_joint(
       name=JOINT, type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0.0, 0.0, 1.0],
-      range=[-c.stroke, c.stroke], limited=mujoco.mjtLimited.mjLIMITED_TRUE,
+      range=[-travel(c)[0], travel(c)[1]],
+      limited=mujoco.mjtLimited.mjLIMITED_TRUE,
       stiffness=[stiffness, 0.0, 0.0], damping=[damping, 0.0, 0.0])
   remade = body.add_joint(name=TILT_JOINT)
   for f, v in saved.items():

@@ -369,6 +369,12 @@ def test_seat_pitch_is_also_measured_from_its_set_posture(reports):
   assert "on the flight" in evaluate.table(report)
 
 
+def test_slide_travel_counts_each_side_against_its_own_stroke():
+  q = np.array([[0.15, -0.15], [-0.075, 0.02]])  # m; steps x slides
+  used = evaluate.stroke_used(q, [(-0.15, 0.20), (-0.04, 0.04)])
+  np.testing.assert_allclose(used, [[0.75, 3.75], [0.5, 0.5]])
+
+
 def test_the_seat_slides_travel_is_reported(zero_policy, reports):
   """Peak travel per slide as a fraction of its stroke, and time on the
   end stops: a 5 mm fore-aft stroke is run into its stops by the gait; no

@@ -1,5 +1,9 @@
 """experiments/ship.py's reading of where a fine-tuned policy started."""
 
+import argparse
+
+import pytest
+
 from conftest import load_experiment
 
 ship = load_experiment("ship")
@@ -25,3 +29,16 @@ def test_the_card_names_only_the_overrides_the_policy_was_not_trained_with():
            ("chair.suspension.skyhook", "300"), ("chair.tilt_skyhook", "1000"))
   assert ship._untrained(env, extra) == [("chair.suspension.skyhook", "300"),
                                          ("chair.tilt_skyhook", "1000")]
+
+
+def test_a_task_override_replaces_the_shared_one_for_that_task_only():
+  given = [ship._override(t) for t in (
+      "descent:chair.suspension.skyhook=200", "chair.recline=0.2",
+      "chair.suspension.skyhook=300")]
+  assert ship.task_overrides(given, "ascent") == (
+      ("chair.recline", "0.2"), ("chair.suspension.skyhook", "300"))
+  assert ship.task_overrides(given, "descent") == (
+      ("chair.recline", "0.2"), ("chair.suspension.skyhook", "200"))
+  for bad in ("stairs:chair.recline=0.2", "chair.recline", "descent:=1"):
+    with pytest.raises(argparse.ArgumentTypeError, match="KEY=VALUE|task"):
+      ship._override(bad)

@@ -70,6 +70,21 @@ def test_the_model_gains_one_slide_and_keeps_its_keyframe(sprung_model):
   assert m.jnt_stiffness[slide.id] == pytest.approx(stiffness, rel=0.01)
 
 
+def test_a_longer_rebound_raises_the_travel_not_the_seat(sprung_model):
+  c = chair.default_config().suspension
+  c.enabled, c.rebound_stroke = True, 0.15
+  m, _ = scene.load("stairs", "ascent", sensors="toe", suspension=c)
+  slide = m.joint(suspension.JOINT)
+  assert m.jnt_range[slide.id] == pytest.approx([-0.1, 0.15])
+  seats = []
+  for model in (sprung_model, m):
+    d = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, d, 0)
+    mujoco.mj_kinematics(model, d)
+    seats.append(d.site(constants.SEAT_SITE).xpos.copy())
+  assert seats[1] == pytest.approx(seats[0], abs=1e-9)
+
+
 @pytest.mark.parametrize("pitch_deg, arm_deg", [(0, 0), (20, 15), (-8, 0),
                                                 (30, 45)])
 def test_the_levelling_force_uses_the_slides_own_axis(sprung_model,
@@ -129,7 +144,8 @@ def test_the_training_variant_keeps_the_tilt_beside_the_slide(sprung_config):
 @pytest.mark.parametrize("key, value", [("natural_hz", 0.0),
                                         ("stroke", -0.1),
                                         ("force_max", 0.0),
-                                        ("damping_ratio", -1.0)])
+                                        ("damping_ratio", -1.0),
+                                        ("rebound_stroke", -0.05)])
 def test_bad_settings_name_the_key(key, value):
   c = chair.default_config()
   c.suspension[key] = value

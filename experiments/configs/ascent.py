@@ -50,8 +50,9 @@ def get_config():
   env.chair.tilt_skyhook = 1000.0  # N m s/rad
   env.chair.suspension.enabled = True
   env.chair.suspension.natural_hz = 0.8
-  env.chair.suspension.stroke = 0.15  # m
-  env.chair.suspension.skyhook = 200.0  # N s/m
+  env.chair.suspension.stroke = 0.15  # m, down: experiments/seat_stroke.md
+  env.chair.suspension.rebound_stroke = 0.20  # m, up
+  env.chair.suspension.skyhook = 300.0  # N s/m (descent: 200)
   env.chair.suspension.fore_aft_hz = 1.0
   env.chair.suspension.horizontal_stroke = 0.12  # m
   env.termination.touch = False  # training only: see the reward's touch
