@@ -115,7 +115,7 @@ AHEAD_M = 0.3  # m, stairs are looked for beyond this (along travel)
 RANGE_MARGIN = 0.2  # m, rays expected to hit within range minus this
 MAP_MARGIN = 0.2  # m, map fallback begins this before the braking point
 # s, TG amplitude ramp-down after the climb (stepping to a stop): the
-# trained ascent policy reaches its goal at ~1 m/s, and a 1 s ramp tipped
+# trained ascent policy reaches its goal at 1-2 m/s, and a 1 s ramp tipped
 # it over (experiments/trips.md).
 SETTLE_S = 2.0
 REST_S = 0.5  # s of stillness after each transition
