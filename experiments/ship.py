@@ -18,7 +18,7 @@ file is typed by hand: rerun this script to refresh them.
 `--eval-override KEY=VALUE` (env keys, as the evaluator's
 --config.env.KEY=VALUE) sets what the policy does not command, such as the
 chair's controller, in every evaluation (`TASK:KEY=VALUE`: in that task's
-only, after the shared ones); the card names each one, and
+only, replacing a shared setting of the key); the card names each one, and
 eval.json keeps them, so the CI replay (tests/test_shipped_policies.py)
 evaluates the same system.
 """

@@ -103,8 +103,9 @@ def check(c) -> None:
   for name in ("natural_hz", "stroke", "force_max"):
     if not float(c[name]) > 0:
       raise ValueError(f"chair.suspension.{name}={c[name]}: use a value > 0")
-  for name in ("damping_ratio", "rebound_stroke", "skyhook", "fore_aft_hz", "lateral_hz",
-               "horizontal_damping_ratio", "horizontal_follow_hz"):
+  for name in ("damping_ratio", "rebound_stroke", "skyhook", "fore_aft_hz",
+               "lateral_hz", "horizontal_damping_ratio",
+               "horizontal_follow_hz"):
     if not float(c[name]) >= 0:
       raise ValueError(f"chair.suspension.{name}={c[name]}: use a value >= 0")
   if not float(c.horizontal_stroke) > 0:
@@ -170,9 +171,10 @@ def add_to_spec(spec: mujoco.MjSpec, c) -> None:
         range=[-c.horizontal_stroke, c.horizontal_stroke],
         limited=mujoco.mjtLimited.mjLIMITED_TRUE,
         stiffness=[h_stiffness, 0.0, 0.0], damping=[h_damping, 0.0, 0.0])
+  down, up = travel(c)
   body.add_joint(
       name=JOINT, type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0.0, 0.0, 1.0],
-      range=[-travel(c)[0], travel(c)[1]],
+      range=[-down, up],
       limited=mujoco.mjtLimited.mjLIMITED_TRUE,
       stiffness=[stiffness, 0.0, 0.0], damping=[damping, 0.0, 0.0])
   remade = body.add_joint(name=TILT_JOINT)

@@ -1,4 +1,5 @@
-"""experiments/ship.py's reading of where a fine-tuned policy started."""
+"""experiments/ship.py's reading of where a fine-tuned policy started and
+of its evaluation overrides."""
 
 import argparse
 
