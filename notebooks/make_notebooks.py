@@ -60,6 +60,35 @@ for ax, (key, scale, label) in zip(axes, [
     ax.set_title(label); ax.set_xlabel("env steps (M)")
 fig.tight_layout()
 plt.show()"""),
+    ("markdown", "## The population at each level\n\nThe mean level is no "
+     "measure of progress: once envs revisit lower levels it settles below "
+     "the top even at perfect success. Left: the share of envs at the top "
+     "level and the top level's training success rate (the population's "
+     "table, `curriculum.Table`; the stop rule reads it), with the frontier "
+     "(the lowest level not yet passed). Middle: the share of envs on each "
+     "level. Right: each level's success rate over its recent episodes "
+     "(blank until a level has one)."),
+    ("code", """levels = sorted(int(k.rsplit("_L", 1)[1]) for k in rows[-1]
+                if k.startswith("curriculum/share_L"))
+fig, axes = plt.subplots(1, 3, figsize=(15, 3.5))
+ax = axes[0]
+ax.plot(steps / 1e6, series("curriculum/top_share"), label="share at the top")
+ax.plot(steps / 1e6, series("curriculum/top_success"), label="top-level success")
+ax.set_ylim(0, 1.05); ax.set_xlabel("env steps (M)"); ax.legend(loc="upper left")
+twin = ax.twinx()
+twin.plot(steps / 1e6, series("curriculum/frontier"), "k:", label="frontier")
+twin.set_ylabel("frontier level"); twin.set_ylim(-0.5, max(levels) + 0.5)
+shares = np.array([series(f"curriculum/share_L{i}") for i in levels])
+axes[1].stackplot(steps / 1e6, np.nan_to_num(shares),
+                  labels=[f"L{i}" for i in levels])
+axes[1].set_xlabel("env steps (M)"); axes[1].set_ylabel("share of envs")
+axes[1].legend(fontsize=7, ncol=2, loc="upper left")
+for i in levels:
+    axes[2].plot(steps / 1e6, series(f"curriculum/success_L{i}"), label=f"L{i}")
+axes[2].set_ylim(0, 1.05); axes[2].set_xlabel("env steps (M)")
+axes[2].set_ylabel("success rate"); axes[2].legend(fontsize=7, ncol=2)
+fig.tight_layout()
+plt.show()"""),
 ]
 
 ROLLOUT = [

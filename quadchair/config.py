@@ -55,6 +55,12 @@ def base_config(task: str = "ascent") -> ml_collections.ConfigDict:
   # curriculum levels: what a device call brings back), and a resume then
   # restarts the envs at their saved levels.
   c.train.checkpoint_env = True
+  # A run ends before num_timesteps once its task is learnt: the curriculum
+  # table's success rate at the top level (over >= curriculum.min_episodes
+  # episodes, every level passed) at least this, for `stop_iterations` PPO
+  # iterations in a row. 0 = train to num_timesteps.
+  c.train.stop_top_success = 0.0
+  c.train.stop_iterations = 5
   # The PPO layout a run uses instead of the preset's when it trains on a
   # CPU (C MuJoCo physics): a GPU preset's 8192 envs would not fit the
   # cores. 0 keeps the preset's value; a --config.ppo.* flag always wins.
@@ -62,6 +68,8 @@ def base_config(task: str = "ascent") -> ml_collections.ConfigDict:
   c.cpu.num_envs = 256
   c.cpu.batch_size = 256
   c.cpu.num_minibatches = 8
+  c.cpu.num_updates_per_batch = 4
+  c.cpu.learning_rate_schedule = "fixed"
   return c
 
 
@@ -189,3 +197,8 @@ def validate(c: ml_collections.ConfigDict, device_count: int) -> None:
     raise ConfigError(str(e)) from None
   if c.ppo.num_timesteps <= 0:
     raise ConfigError("ppo.num_timesteps must be positive")
+  if not 0 <= c.train.stop_top_success <= 1 or c.train.stop_iterations < 1:
+    raise ConfigError(
+        f"train.stop_top_success={c.train.stop_top_success} must lie in"
+        f" [0, 1] (0 = off) and train.stop_iterations="
+        f"{c.train.stop_iterations} be >= 1")

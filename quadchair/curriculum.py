@@ -1,21 +1,38 @@
-"""The paper's curriculum (section 6.1, table 1) as pure JAX, one level per env.
+"""The paper's curriculum (section 6.1, table 1) as pure JAX.
 
 Three parameters move with the level: kick (riser) height, goal distance and
 passenger mass. As in the paper and the authors' table, distance and mass rise
 together to their maxima while the kick stays minimal (levels 0 ..
-`distance_levels - 1`), then only the kick rises (the remaining levels).
+`distance_levels - 1`), then only the kick rises (the remaining levels). At
+the top level the riser is drawn from [maximum - jitter, maximum] so the
+final policy is not tuned to a single staircase without training on risers
+its chair cannot clear (experiments/learnability.md).
 
-Levels are per environment (legged_gym's terrain levels), not one global
-level as in the authors' code: with thousands of parallel robots a global
-"8 of the last 10 episodes" rule would be decided by whichever envs finish
-first, while per-env levels keep the batch spread over the difficulties the
-policy is learning, need no communication between envs or devices, and stay
-inside the jitted env step. Each env keeps its last `window` outcomes; it
-advances when `promote` of them are successes (the paper: 8 of 10) and the
-window restarts; it drops a level when a full window holds at most `demote`
-successes. At the top level the riser is drawn from [maximum - jitter,
-maximum] so the final policy is not tuned to a single staircase without
-training on risers its chair cannot clear (experiments/learnability.md).
+Two rules (`mode`) decide which level an episode plays:
+
+- "ladder": one level per env (legged_gym's terrain levels). Each env keeps
+  its last `window` outcomes; it advances when `promote` of them are
+  successes (the paper: 8 of 10) and the window restarts; it drops a level
+  when a full window holds at most `demote` successes. An env must live
+  through one episode per level before it reaches the top, so the env steps
+  to full difficulty grow with the env count (envs x levels x episode steps:
+  ~1.3M at 256 envs, ~20M at 4096).
+- "frontier": one table of per-level outcomes shared by the whole
+  population (`Table`: decayed episode and success counts over the last
+  ~`memory` episodes of each level, pooled over every env and device after
+  each step, `record`). A level passes when it holds at least
+  `min_episodes` episodes with a success rate of at least `promote_rate`,
+  and is lost again only below `demote_rate`; the frontier is the lowest
+  level not passed. Each reset draws its level (`draw`) from
+  `level_probs`: `review_share` spread over the passed levels below the
+  frontier, `ahead_share` over the levels above it (so every level keeps
+  gathering evidence, and a level the policy can already do passes at
+  once), the rest on the frontier; at the top the frontier keeps all but
+  the review share. The population passes a level once enough of its
+  episodes, from all envs together, succeed: more envs gather that
+  evidence sooner, so the env steps to full difficulty do not grow with
+  the env count the way the ladder's do (tests/test_curriculum.py,
+  experiments/scale/).
 """
 
 from typing import NamedTuple
@@ -41,6 +58,14 @@ def default_config() -> ml_collections.ConfigDict:
   c.demote = 0  # at most this many successes in a full window: step back
   c.init_max_level = 0  # initial levels drawn uniformly in [0, this]
   c.top_riser_jitter = 0.02  # m, drawn below kick_max at the top level
+  c.mode = "ladder"  # "ladder" (per env) or "frontier" (population)
+  # The frontier rule (mode="frontier"):
+  c.memory = 200  # episodes: the table forgets with this horizon per level
+  c.min_episodes = 30  # a level needs this many before it counts as passed
+  c.promote_rate = 0.8  # success rate that passes a level (paper: 8/10)
+  c.demote_rate = 0.6  # below this a passed level is lost again
+  c.review_share = 0.05  # of resets, on the passed levels below
+  c.ahead_share = 0.15  # of resets, on the levels above the frontier
   return c
 
 
@@ -76,6 +101,35 @@ def check(c) -> None:
         f"curriculum.init_max_level={c.init_max_level} must lie in [0,"
         f" {num_levels(c) - 1}]"
     )
+  _check_frontier(c)
+
+
+MODES = ("ladder", "frontier")
+
+
+def _check_frontier(c) -> None:
+  if c.mode not in MODES:
+    raise ValueError(
+        f"curriculum.mode={c.mode!r}: use one of {', '.join(MODES)}")
+  if not 1 <= c.min_episodes <= c.memory:
+    raise ValueError(
+        f"curriculum.min_episodes={c.min_episodes} must lie in [1, memory"
+        f" ({c.memory})]: a level could never pass")
+  if not 0 < c.promote_rate <= 1:
+    raise ValueError(
+        f"curriculum.promote_rate={c.promote_rate} must lie in (0, 1]")
+  if not 0 <= c.demote_rate <= c.promote_rate:
+    raise ValueError(
+        f"curriculum.demote_rate={c.demote_rate} must lie in [0,"
+        f" promote_rate ({c.promote_rate})]")
+  for share in ("review_share", "ahead_share"):
+    if not 0 <= c[share] < 1:
+      raise ValueError(f"curriculum.{share}={c[share]} must lie in [0, 1)")
+  if c.review_share + c.ahead_share >= 1:
+    raise ValueError(
+        f"curriculum.review_share + ahead_share = "
+        f"{c.review_share + c.ahead_share:g} leaves the frontier no resets:"
+        " keep their sum below 1")
 
 
 def num_levels(c) -> int:
@@ -137,6 +191,86 @@ def sample_riser(c, level, rng) -> jax.Array:
   return jp.where(top, jp.maximum(p.riser + jitter, 0.0), p.riser)
 
 
+# --------------------------------------------------------------------------
+# The frontier rule: one table for the whole population
+# --------------------------------------------------------------------------
+
+
+class Table(NamedTuple):
+  """Decayed per-level outcome counts pooled over all envs, and which
+  levels the population has passed."""
+
+  episodes: jax.Array  # [levels] float32
+  successes: jax.Array  # [levels] float32
+  passed: jax.Array  # [levels] float32, 1 = passed
+
+
+def empty_table(c) -> Table:
+  zero = jp.zeros((num_levels(c),), jp.float32)
+  return Table(zero, zero, zero)
+
+
+def counts(c, level, done, success) -> Table:
+  """This step's finished episodes per level, summed over the leading axes
+  of `level`, `done`, `success` (one entry per env); `passed` is zero."""
+  hot = jax.nn.one_hot(level, num_levels(c), dtype=jp.float32)
+  d = jp.asarray(done, jp.float32)[..., None] * hot
+  s = jp.asarray(success, jp.float32)[..., None] * d
+  axes = tuple(range(d.ndim - 1))
+  episodes = jp.sum(d, axes)
+  return Table(episodes, jp.sum(s, axes), jp.zeros_like(episodes))
+
+
+def record(c, table: Table, new: Table) -> Table:
+  """`table` after `new` episodes: each episode of a level discounts that
+  level's earlier ones by (1 - 1/memory), so a level visited steadily holds
+  about `memory` episodes, and one visited rarely keeps its old rate. A
+  level passes at `promote_rate` and is lost again only below
+  `demote_rate`, so the frontier does not flicker at the threshold."""
+  decay = (1.0 - 1.0 / c.memory) ** new.episodes
+  episodes = table.episodes * decay + new.episodes
+  successes = table.successes * decay + new.successes
+  enough = episodes >= c.min_episodes
+  up = enough & (successes >= c.promote_rate * episodes)
+  lost = enough & (successes < c.demote_rate * episodes)
+  passed = up | ((table.passed > 0) & ~lost)
+  return Table(episodes, successes, passed.astype(jp.float32))
+
+
+def success_rate(table: Table) -> jax.Array:
+  """Per-level success rate (NaN where a level has no episodes yet)."""
+  return jp.where(table.episodes > 0,
+                  table.successes / jp.maximum(table.episodes, 1e-6),
+                  jp.nan)
+
+
+def frontier(c, table: Table) -> jax.Array:
+  """The lowest level not passed (the top once every level is)."""
+  ok = table.passed > 0
+  return jp.where(jp.all(ok), num_levels(c) - 1,
+                  jp.argmin(ok)).astype(jp.int32)
+
+
+def level_probs(c, table: Table) -> jax.Array:
+  """[levels] probabilities of a reset's level (see the module docstring)."""
+  n = num_levels(c)
+  f = frontier(c, table)
+  idx = jp.arange(n)
+  below, above = idx < f, idx > f
+  n_below, n_above = jp.sum(below), jp.sum(above)
+  review = jp.where(n_below > 0, c.review_share, 0.0)
+  ahead = jp.where(n_above > 0, c.ahead_share, 0.0)
+  return (jp.where(below, review / jp.maximum(n_below, 1), 0.0)
+          + jp.where(above, ahead / jp.maximum(n_above, 1), 0.0)
+          + jp.where(idx == f, 1.0 - review - ahead, 0.0))
+
+
+def draw(c, table: Table, rng) -> jax.Array:
+  """A reset's level under the frontier rule (int32)."""
+  return jax.random.choice(rng, num_levels(c),
+                           p=level_probs(c, table)).astype(jp.int32)
+
+
 class State(NamedTuple):
   level: jax.Array  # int32
   history: jax.Array  # int32 bit field, bit i = outcome i episodes ago
@@ -144,9 +278,23 @@ class State(NamedTuple):
 
 
 def init(c, rng) -> State:
-  level = jax.random.randint(rng, (), 0, c.init_max_level + 1)
+  """A new env's state: a level in [0, init_max_level] (ladder), or one
+  drawn from an empty table (frontier: mostly level 0)."""
+  if c.enabled and c.mode == "frontier":
+    level = draw(c, empty_table(c), rng)
+  else:
+    level = jax.random.randint(rng, (), 0, c.init_max_level + 1)
   zero = jp.zeros((), jp.int32)
   return State(level.astype(jp.int32), zero, zero)
+
+
+def advance(c, state: State, table: Table, done, success, rng) -> State:
+  """The state for the next episode where `done`: the ladder's move, or a
+  level drawn from the shared table."""
+  if not c.enabled or c.mode != "frontier":
+    return update(c, state, done, success)
+  return state._replace(level=jp.where(done, draw(c, table, rng),
+                                       state.level).astype(jp.int32))
 
 
 def update(c, state: State, done, success) -> State:
@@ -170,3 +318,4 @@ def update(c, state: State, done, success) -> State:
       count=jp.where(moved, 0, count).astype(jp.int32),
   )
   return jax.tree_util.tree_map(lambda n, o: jp.where(done, n, o), new, state)
+

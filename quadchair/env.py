@@ -297,9 +297,11 @@ class StairEnv:
     return self.reset_at(rng, curriculum.init(self._config.curriculum,
                                               key_cur))
 
-  def reset_at(self, rng: jax.Array, cur: curriculum.State) -> State:
-    """A new episode at curriculum state `cur` (a resumed run's levels)."""
-    data, info, obs = self._reset_episode(rng, cur)
+  def reset_at(self, rng: jax.Array, cur: curriculum.State,
+               table: curriculum.Table | None = None) -> State:
+    """A new episode at curriculum state `cur` (a resumed run's levels),
+    with the population's level table `table` (empty if None)."""
+    data, info, obs = self._reset_episode(rng, cur, table=table)
     zero = jp.zeros(())
     metrics = self._zero_metrics()
     return _strong(State(data, obs, zero, zero, metrics, info))
@@ -337,12 +339,13 @@ class StairEnv:
     metrics = self._metrics(info, terms, out, done, success, ep_return)
 
     # Curriculum, then automatic reset of finished episodes.
-    cur = curriculum.State(info["level"], info["history"], info["count"])
-    cur = curriculum.update(c.curriculum, cur, done, success)
     rng, key_reset = jax.random.split(info["rng"])
+    cur = curriculum.State(info["level"], info["history"], info["count"])
+    cur = curriculum.advance(c.curriculum, cur, info["cur_table"], done,
+                             success, jax.random.fold_in(key_reset, 1))
     info = {**info, "rng": rng}
-    r_data, r_info, r_readings = self._reset_state(key_reset, cur, active=done,
-                                                   lidar=False)
+    r_data, r_info, r_readings = self._reset_state(
+        key_reset, cur, active=done, lidar=False, table=info["cur_table"])
     keep = {"truncation", "time_out"}
     select = lambda a, b: jp.where(done, a, b)
     data = jax.tree_util.tree_map(select, r_data, data)
@@ -358,6 +361,24 @@ class StairEnv:
     return _strong(
         State(data, obs, reward, done.astype(jp.float32), metrics, info)
     )
+
+  def share_curriculum(self, state: State, axis_name=None) -> State:
+    """Pools the episodes that ended in this step of a batch of envs
+    ([envs, ...], and over `axis_name`'s devices) into the level table each
+    env carries, so every reset draws from the population's outcomes (the
+    trainer calls it after each vmapped `step`)."""
+    cc = self._config.curriculum
+    m = state.metrics
+    level = jp.round(m["episode/level"]).astype(jp.int32)  # ended episodes'
+    new = curriculum.counts(cc, level, state.done > 0, m["episode/success"])
+    if axis_name is not None:
+      new = jax.lax.psum(new, axis_name)
+    old = jax.tree_util.tree_map(lambda x: x[0], state.info["cur_table"])
+    table = curriculum.record(cc, old, new)
+    shared = jax.tree_util.tree_map(
+        lambda t, x: jp.broadcast_to(t, x.shape), table,
+        state.info["cur_table"])
+    return state.replace(info={**state.info, "cur_table": shared})
 
   # ------------------------------------------------------------------
   # Shared control / observation / outcome (used by the CPU evaluator)
@@ -724,16 +745,18 @@ class StairEnv:
         jp.concatenate([goal_xy, goal_z[None]])
     )
 
-  def _reset_episode(self, rng, cur: curriculum.State, active=None):
+  def _reset_episode(self, rng, cur: curriculum.State, active=None,
+                     table=None):
     """A new episode's (data, info, obs); `active` (bool) tells a backend
     which envs really restart (the others' results are discarded)."""
-    data, info, readings = self._reset_state(rng, cur, active)
+    data, info, readings = self._reset_state(rng, cur, active, table=table)
     return data, info, self.observe(info, readings)
 
   def _reset_state(self, rng, cur: curriculum.State, active=None,
-                   lidar=True):
+                   lidar=True, table=None):
     """A new episode's (data, info, readings); `lidar=False` leaves the
-    rays to the caller (`physics.lidar`)."""
+    rays to the caller (`physics.lidar`); `table`: the population's level
+    table the episode carries on (empty if None)."""
     k_scene, k_start, rng = jax.random.split(rng, 3)
     riser, goal_index, mass, distance = self.scene_params(k_scene, cur)
     qpos = self.start_qpos(k_start, riser)
@@ -745,12 +768,14 @@ class StairEnv:
         toe_force=jp.zeros((4, 3))
     )
     info = self.initial_info(rng, cur, riser, goal_index, mass, distance,
-                             readings)
+                             readings, table)
     return data, info, readings
 
   def initial_info(self, rng, cur, riser, goal_index, mass, distance,
-                   readings) -> dict[str, Any]:
+                   readings, table=None) -> dict[str, Any]:
     """Episode-start info (also used by the CPU evaluator)."""
+    if table is None:
+      table = curriculum.empty_table(self._config.curriculum)
     phase = gait.init_phase(self._gait)
     targets = jp.asarray(self._stance, jp.float32)
     pitch, _ = sensors.pitch_roll(readings.rot)
@@ -790,6 +815,9 @@ class StairEnv:
         "level": cur.level,
         "history": cur.history,
         "count": cur.count,
+        # The population's per-level outcomes (curriculum.Table), the same
+        # in every env: `share_curriculum` pools them after each step.
+        "cur_table": table,
         "episode_return": jp.zeros(()),
         "seat_max": jp.zeros(()),
         "truncation": jp.zeros(()),
@@ -805,6 +833,8 @@ class StairEnv:
       m[f"episode/{k}"] = jp.zeros(())
     for k in ("level", "riser", "distance", "mass"):
       m[f"curriculum/{k}"] = jp.zeros(())
+    m.update({k: jp.zeros(()) for k in self._population_metrics(
+        self.initial_table_info())})
     m["seat/pitch"] = jp.zeros(())
     m["seat/roll"] = jp.zeros(())
     return m
@@ -833,8 +863,37 @@ class StairEnv:
     m["curriculum/riser"] = info["riser"]
     m["curriculum/distance"] = info["distance"]
     m["curriculum/mass"] = info["mass"]
+    m.update(self._population_metrics(info))
     m["seat/pitch"] = out["seat_pitch"]
     m["seat/roll"] = out["seat_roll"]
+    return m
+
+
+  def initial_table_info(self) -> dict[str, Any]:
+    """The info keys `_population_metrics` reads, at a fresh start."""
+    return {"level": jp.zeros((), jp.int32),
+            "cur_table": curriculum.empty_table(self._config.curriculum)}
+
+  def _population_metrics(self, info) -> dict[str, jax.Array]:
+    """What a reader needs to see the curriculum work (a mean level
+    saturates below the top once envs revisit lower levels): the share of
+    envs on each level and at the top, the table's success rate per level
+    and at the top, its episodes at the top, and the frontier."""
+    cc = self._config.curriculum
+    n = curriculum.num_levels(cc)
+    table = info["cur_table"]
+    rate = curriculum.success_rate(table)
+    level = info["level"]
+    m = {
+        "curriculum/top_share": (level == n - 1).astype(jp.float32),
+        "curriculum/top_success": rate[n - 1],
+        "curriculum/top_episodes": table.episodes[n - 1],
+        "curriculum/frontier": curriculum.frontier(cc, table).astype(
+            jp.float32),
+    }
+    for i in range(n):
+      m[f"curriculum/share_L{i}"] = (level == i).astype(jp.float32)
+      m[f"curriculum/success_L{i}"] = rate[i]
     return m
 
 

@@ -28,6 +28,7 @@ import numpy as np
 import optax
 
 from quadchair import compat
+from quadchair import curriculum
 
 AXIS = "i"
 
@@ -38,12 +39,21 @@ def default_config() -> ml_collections.ConfigDict:
   c.num_timesteps = 100_000_000
   c.num_envs = 4096
   c.unroll_length = 20
+  # Unrolls per minibatch; 0 = num_envs / num_minibatches: every env one
+  # unroll per update, the layout for thousands of envs.
   c.batch_size = 256
   c.num_minibatches = 32
   c.num_updates_per_batch = 4
   c.discounting = 0.99
   c.gae_lambda = 0.95
-  c.learning_rate = 3e-4
+  c.learning_rate = 3e-4  # the initial one under "adaptive_kl"
+  # "fixed", or "adaptive_kl" (brax's and rsl_rl's: after each minibatch the
+  # rate is divided by 1.5 where the policy's KL from the rollout's exceeds
+  # 2 x desired_kl and multiplied by 1.5 where it is below half of it).
+  c.learning_rate_schedule = "fixed"
+  c.desired_kl = 0.01
+  c.min_learning_rate = 1e-5
+  c.max_learning_rate = 1e-2
   c.entropy_cost = 1e-3
   c.clipping_epsilon = 0.2
   c.max_grad_norm = 1.0  # per network: policy and value are clipped apart
@@ -65,14 +75,31 @@ def default_config() -> ml_collections.ConfigDict:
   return c
 
 
+SCHEDULES = ("fixed", "adaptive_kl")
+
+
+def batch_size(c) -> int:
+  """Unrolls per minibatch (`c.batch_size`, or derived from the env count
+  where it is 0)."""
+  return c.batch_size or c.num_envs // max(c.num_minibatches, 1)
+
+
 def steps_per_iteration(c) -> int:
-  return c.batch_size * c.num_minibatches * c.unroll_length
+  return batch_size(c) * c.num_minibatches * c.unroll_length
 
 
 def check_layout(c, device_count: int) -> None:
   """One-line errors for batch layouts that brax's PPO cannot use."""
-  if c.num_envs <= 0 or c.batch_size <= 0 or c.num_minibatches <= 0:
-    raise ValueError("ppo.num_envs, batch_size and num_minibatches must be > 0")
+  if c.num_envs <= 0 or c.batch_size < 0 or c.num_minibatches <= 0:
+    raise ValueError("ppo.num_envs and num_minibatches must be > 0, and"
+                     " batch_size >= 0 (0 = num_envs / num_minibatches)")
+  if not c.batch_size and (c.num_envs % c.num_minibatches
+                           or c.num_minibatches > c.num_envs):
+    raise ValueError(
+        f"ppo.batch_size=0 splits the ppo.num_envs={c.num_envs} envs into"
+        f" ppo.num_minibatches={c.num_minibatches}: use a divisor of"
+        f" {c.num_envs}, or set batch_size")
+  c = _explicit(c)
   if c.num_envs % device_count:
     raise ValueError(
         f"ppo.num_envs={c.num_envs} is not divisible by the {device_count}"
@@ -108,6 +135,8 @@ _RANGES = (
     ("reward_scaling", lambda v: v > 0, "> 0"),
     ("init_noise_std", lambda v: v > 0, "> 0"),
     ("max_grad_norm", lambda v: v > 0, "> 0"),
+    ("desired_kl", lambda v: v > 0, "> 0"),
+    ("min_learning_rate", lambda v: v > 0, "> 0"),
 )
 
 
@@ -116,6 +145,23 @@ def check_ranges(c) -> None:
   for field, ok, rule in _RANGES:
     if not ok(c[field]):
       raise ValueError(f"ppo.{field}={c[field]!r}: must be {rule}")
+  if c.learning_rate_schedule not in SCHEDULES:
+    raise ValueError(
+        f"ppo.learning_rate_schedule={c.learning_rate_schedule!r}: use one"
+        f" of {', '.join(SCHEDULES)}")
+  if (c.learning_rate_schedule == "adaptive_kl" and not
+      c.min_learning_rate <= c.learning_rate <= c.max_learning_rate):
+    raise ValueError(
+        f"ppo.learning_rate={c.learning_rate} must lie in [min_learning_rate,"
+        f" max_learning_rate] = [{c.min_learning_rate},"
+        f" {c.max_learning_rate}] under the adaptive_kl schedule")
+
+
+def _explicit(c):
+  """A copy of `c` with the derived batch size written out."""
+  c = c.copy_and_resolve_references()
+  c.batch_size = batch_size(c)
+  return c
 
 
 @flax.struct.dataclass
@@ -157,11 +203,10 @@ def make_networks(c, observation_size, action_size):
 def make_optimizer(c):
   """Adam on both networks, each gradient clipped on its own, so a large
   value-loss gradient (value errors are ~100x the policy's) never shrinks
-  the policy's step."""
-
-  def clipped_adam():
-    return optax.chain(optax.clip_by_global_norm(c.max_grad_norm),
-                       optax.adam(learning_rate=c.learning_rate))
+  the policy's step. The learning rate is a hyperparameter in the
+  optimiser state (`set_learning_rate`), so an adaptive one is
+  checkpointed and resumed with it, and a run may switch schedules (a CPU
+  layout's fixed rate, a GPU layout's adaptive one) on resume."""
 
   def labels(params):
     return ppo_losses.PPONetworkParams(
@@ -169,9 +214,29 @@ def make_optimizer(c):
         value=jax.tree_util.tree_map(lambda _: "value", params.value),
     )
 
-  return optax.multi_transform(
-      {"policy": clipped_adam(), "value": clipped_adam()}, labels
-  )
+  def both(learning_rate):
+    clipped_adam = lambda: optax.chain(
+        optax.clip_by_global_norm(c.max_grad_norm),
+        optax.adam(learning_rate=learning_rate))
+    return optax.multi_transform(
+        {"policy": clipped_adam(), "value": clipped_adam()}, labels)
+
+  return optax.inject_hyperparams(both)(learning_rate=c.learning_rate)
+
+
+def adapted_learning_rate(c, lr, kl):
+  """brax's adaptive-KL rule: the next learning rate after a minibatch
+  whose mean KL (new policy from the rollout's) was `kl`."""
+  lr = jp.where(kl > 2.0 * c.desired_kl,
+                jp.maximum(c.min_learning_rate, lr / 1.5), lr)
+  return jp.where((kl < c.desired_kl / 2.0) & (kl > 0.0),
+                  jp.minimum(c.max_learning_rate, lr * 1.5), lr)
+
+
+def set_learning_rate(opt_state, lr):
+  """`opt_state` (an adaptive_kl optimiser's) with learning rate `lr`."""
+  hyper = {**opt_state.hyperparams, "learning_rate": lr}
+  return opt_state._replace(hyperparams=hyper)
 
 
 def make_inference_fn(networks):
@@ -191,7 +256,8 @@ class Trainer:
     n = len(devices)
     check_layout(c, n)
     self.envs_per_device = c.num_envs // n
-    self.unrolls = c.batch_size * c.num_minibatches // c.num_envs
+    self.unrolls = batch_size(c) * c.num_minibatches // c.num_envs
+    self._adaptive_lr = c.learning_rate_schedule == "adaptive_kl"
     self.observation_size = env.observation_size
     self.networks = make_networks(c, self.observation_size, env.action_size)
     self.make_policy = make_inference_fn(self.networks)
@@ -214,6 +280,8 @@ class Trainer:
         donate_argnums=(0, 1),
     )
     self._reset = jax.pmap(jax.vmap(env.reset), devices=devices)
+    # A StairEnv pools its envs' episodes into one curriculum table.
+    self._shares_curriculum = hasattr(env, "share_curriculum")
 
   @property
   def steps_per_iteration(self) -> int:
@@ -221,11 +289,13 @@ class Trainer:
 
   # ---------------------------------------------------------------- init --
 
-  def init(self, seed: int, levels=None) -> Run:
+  def init(self, seed: int, levels=None, table=None) -> Run:
     """A fresh run: networks, optimiser, normaliser and reset envs.
 
     `levels`: a curriculum.State per env ([devices, envs per device]) to
     start the envs at, e.g. a resumed run's; None draws them afresh.
+    `table`: the population's curriculum.Table to start from (with
+    `levels`; None = empty).
     """
     key = jax.random.PRNGKey(seed)
     key_policy, key_value, key_env, key_run = jax.random.split(key, 4)
@@ -251,8 +321,13 @@ class Trainer:
     if levels is None:
       env_state = self._reset(env_keys)
     else:  # a StairEnv's curriculum states
+      if table is None:
+        table = curriculum.empty_table(self.env.config.curriculum)
+      tables = jax.tree_util.tree_map(
+          lambda t: np.broadcast_to(np.asarray(t), env_keys.shape[:2]
+                                    + np.shape(t)), table)
       reset_at = jax.pmap(jax.vmap(self.env.reset_at), devices=self.devices)
-      env_state = reset_at(env_keys, levels)
+      env_state = reset_at(env_keys, levels, tables)
     run = Run(
         train=self.replicate(train),
         env=self.shard(list(_split(env_state, n))),
@@ -277,6 +352,8 @@ class Trainer:
       k, k_act = jax.random.split(k)
       action, extras = policy(state.obs, k_act)
       nstate = jax.vmap(self.env.step)(state, action)
+      if self._shares_curriculum:
+        nstate = self.env.share_curriculum(nstate, AXIS)
       transition = types.Transition(
           observation=state.obs,
           action=action,
@@ -330,8 +407,10 @@ class Trainer:
     value = data.extras["policy_extras"]["value"]
     data = data._replace(reward=data.reward + c.discounting * time_out * value)
 
+    # Under adaptive_kl the normaliser moves after the update (brax's
+    # order), so the KL compares the policy with the rollout's own.
     normalizer = train.normalizer_params
-    if c.normalize_observations:
+    if c.normalize_observations and not self._adaptive_lr:
       normalizer = running_statistics.update(
           normalizer, data.observation, pmap_axis_name=AXIS
       )
@@ -342,6 +421,14 @@ class Trainer:
       (_, metrics), grads = self._loss_and_grad(
           params, normalizer, batch, k_loss
       )
+      if self._adaptive_lr:
+        kl = jax.lax.pmean(metrics["kl_mean"], AXIS)
+        lr = adapted_learning_rate(
+            c, opt_state.hyperparams["learning_rate"], kl)
+      else:
+        lr = jp.asarray(c.learning_rate, jp.float32)
+      opt_state = set_learning_rate(opt_state, lr)
+      metrics = {**metrics, "learning_rate": lr}
       updates, opt_state = self.optimizer.update(grads, opt_state)
       params = optax.apply_updates(params, updates)
       return (opt_state, params, k), metrics
@@ -367,6 +454,10 @@ class Trainer:
         length=c.num_updates_per_batch,
     )
     loss_metrics = jax.tree_util.tree_map(jp.mean, loss_metrics)
+    if c.normalize_observations and self._adaptive_lr:
+      normalizer = running_statistics.update(
+          normalizer, data.observation, pmap_axis_name=AXIS
+      )
     train = TrainState(
         params=params,
         optimizer_state=opt_state,

@@ -49,11 +49,18 @@ from quadchair import stairs  # pylint: disable=wrong-import-position
 CHAIR_RULE = ("env.chair.tilt_leveling", "env.chair.pitch_filter_tau",
               "env.chair.tilt_skyhook", "env.chair.recline",
               "env.chair.suspension.")
+# The PPO layout may change too (a CPU run resumed with the GPU layout).
+LAYOUT_KEYS = ("ppo.batch_size", "ppo.num_minibatches",
+               "ppo.num_updates_per_batch", "ppo.learning_rate_schedule",
+               "ppo.desired_kl", "ppo.min_learning_rate",
+               "ppo.max_learning_rate")
 RESUMABLE_CHANGES = ("ppo.num_timesteps", "train.", "env.mujoco_threads",
-                     "ppo.batch_size", "ppo.num_minibatches", "cpu.",
-                     "env.reward.scales.", "ppo.entropy_cost") + CHAIR_RULE
+                     "cpu.", "env.reward.scales.",
+                     "ppo.entropy_cost") + LAYOUT_KEYS + CHAIR_RULE
 # Of those, the ones that change what is learnt: printed on resume.
-PRINTED_CHANGES = ("env.reward.scales.", "ppo.entropy_cost") + CHAIR_RULE
+PRINTED_CHANGES = ("env.reward.scales.", "ppo.entropy_cost",
+                   "ppo.num_updates_per_batch",
+                   "ppo.learning_rate_schedule") + CHAIR_RULE
 # Keys whose change resumes the policy on fresh envs (another backend,
 # another env count: the saved env state does not fit).
 FRESH_ENV_CHANGES = ("env.backend", "ppo.num_envs", "ppo.max_devices")
@@ -155,7 +162,9 @@ def resolve_hardware(cfg, platform: str, explicit: set[str]):
   cfg = config_lib.apply_overrides(cfg, [])  # a copy
   cfg.env.backend = physics.resolve(cfg.env.backend, platform)
   changed = []
-  if platform == "cpu":
+  # An env count given on the command line asks for the preset's own
+  # layout at that size (e.g. a GPU layout's 4096 envs on a CPU).
+  if platform == "cpu" and "ppo.num_envs" not in explicit:
     for key, value in cfg.cpu.items():
       if value and f"ppo.{key}" not in explicit and cfg.ppo[key] != value:
         cfg.ppo[key] = value
@@ -197,11 +206,48 @@ def _check_memory(cfg, env) -> None:
   if need > 0.8 * have:
     fit = int(cfg.ppo.num_envs * 0.8 * have / need)
     raise config_lib.ConfigError(
-        f"ppo.num_envs={cfg.ppo.num_envs} with batch {cfg.ppo.batch_size} x"
+        f"ppo.num_envs={cfg.ppo.num_envs} with batch"
+        f" {ppo.batch_size(cfg.ppo)} x"
         f" {cfg.ppo.num_minibatches} needs about {need / 2**30:.1f} GiB on the"
         f" C MuJoCo backend, this machine has {have / 2**30:.1f} GiB: use at"
         f" most ~{fit} envs (and a batch to match)"
     )
+
+
+class Learnt:
+  """The stop rule (`train.stop_top_success`): True once the curriculum
+  table's top-level success rate has been at least the threshold, every
+  level below passed and the top holding enough episodes, for
+  `stop_iterations` PPO iterations in a row."""
+
+  def __init__(self, cfg):
+    self.threshold = cfg.train.stop_top_success
+    self.iterations = cfg.train.stop_iterations
+    self.min_episodes = cfg.env.curriculum.min_episodes
+    self.top = _num_levels(cfg) - 1
+    self.streak = 0
+
+  def __call__(self, metrics: dict) -> bool:
+    get = lambda k: metrics.get(k, math.nan)
+    ok = (self.threshold > 0
+          and get("curriculum/top_success") >= self.threshold
+          and get("curriculum/top_episodes") >= self.min_episodes
+          and get("curriculum/frontier") >= self.top - 1e-3)
+    self.streak = self.streak + 1 if ok else 0
+    return self.streak >= self.iterations
+
+
+def _num_levels(cfg) -> int:
+  from quadchair import curriculum  # pylint: disable=import-outside-toplevel
+
+  return curriculum.num_levels(cfg.env.curriculum)
+
+
+def _memory_line() -> str:
+  """The first device's peak memory so far (where JAX reports it: GPUs)."""
+  stats = jax.local_devices()[0].memory_stats() or {}
+  peak = stats.get("peak_bytes_in_use")
+  return f", peak device memory {peak / 2**30:.1f} GiB" if peak else ""
 
 
 def _eta_line(steps_done, total, sps) -> str:
@@ -333,7 +379,8 @@ def _open_workdir(workdir: pathlib.Path, cfg, resume: bool):
   return mngr, step, meta
 
 
-LAYOUT = "state=curriculum,key,train;env"  # meta["state_layout"] now
+# meta["state_layout"] now: the optimiser state holds its learning rate.
+LAYOUT = "state=curriculum,key,train;env;lr"
 
 def _added_since(key: str, old, new, saved: dict, default: dict) -> bool:
   """True for a field the checkpoint's config predates, now at its default
@@ -356,6 +403,12 @@ def _curriculum_of(env_state):
   return curriculum.State(info["level"], info["history"], info["count"])
 
 
+def _table_of(env_state):
+  """The population's curriculum table (the same in every env: env 0's)."""
+  return jax.tree_util.tree_map(lambda x: np.asarray(x)[0, 0],
+                                env_state.info["cur_table"])
+
+
 def _to_save(run_state) -> dict:
   from quadchair import ppo  # pylint: disable=import-outside-toplevel
 
@@ -363,6 +416,7 @@ def _to_save(run_state) -> dict:
       "train": ppo.unreplicate(run_state.train),
       "key": run_state.key,
       "curriculum": _curriculum_of(run_state.env),
+      "curriculum_table": _table_of(run_state.env),
   }
 
 
@@ -427,6 +481,7 @@ def _restore(trainer, mngr, step: int, meta: dict, cfg, n_dev: int):
       "key": like(fresh.key, (d_saved,) + fresh.key.shape[1:]),
       "curriculum": jax.tree_util.tree_map(
           lambda x: like(x, (d_saved, per_dev)), _curriculum_of(fresh.env)),
+      "curriculum_table": _table_of(fresh.env),
   })
   train = trainer.replicate(saved["train"])
   if exact:
@@ -444,12 +499,15 @@ def _restore(trainer, mngr, step: int, meta: dict, cfg, n_dev: int):
   if not same_envs:
     levels = resample_levels(levels, n_dev, cfg.ppo.num_envs // n_dev,
                              seed=cfg.ppo.seed + int(step))
-  restarted = trainer.init(cfg.ppo.seed + int(step), levels=levels)
+  restarted = trainer.init(cfg.ppo.seed + int(step), levels=levels,
+                           table=saved["curriculum_table"])
   print("resuming the policy on fresh envs (the checkpoint holds no env"
         " state that fits this backend / env count / device count / env);"
         + (" curriculum levels kept" if same_envs else
            f" curriculum levels drawn from the saved {d_saved * per_dev}"
-           " envs'"), flush=True)
+           " envs'") + "; the population's level table kept ("
+        f"{float(np.sum(saved['curriculum_table'].episodes)):.0f} recent"
+        " episodes)", flush=True)
   return ppo.strong(restarted._replace(train=train))
 
 
@@ -486,8 +544,11 @@ def _train(trainer, run_state, cfg, workdir, save, t0, progress: bool,
   recent_success = []
   compile_s = None
   t_train = 0.0
+  learnt = Learnt(cfg)
+  learnt_at = None
+  top = {}  # the last iteration's top-level share and success
   try:
-    while steps < total and not stop.requested:
+    while steps < total and not stop.requested and learnt_at is None:
       t = time.monotonic()
       train, env_state, key, (sums, losses) = trainer.iteration(
           run_state.train, run_state.env, run_state.key
@@ -499,13 +560,16 @@ def _train(trainer, run_state, cfg, workdir, save, t0, progress: bool,
       sps = per_iter / dt
       if compile_s is None:
         compile_s = time.monotonic() - t0
-        print(f"compiled and ran the first iteration in {compile_s:.0f} s",
-              flush=True)
+        print(f"compiled and ran the first iteration in {compile_s:.0f} s"
+              + _memory_line(), flush=True)
       else:
         t_train += dt
         if t_train == dt:  # the first iteration without compilation
+          stop_rule = (" (or less: the run stops once its task is learnt)"
+                       if cfg.train.stop_top_success else "")
           print(f"measured {sps:,.0f} env steps/s: {total - steps:,} steps"
-                f" to go, about {_eta_line(steps, total, sps)}", flush=True)
+                f" to go, about {_eta_line(steps, total, sps)}{stop_rule}",
+                flush=True)
       metrics.update({
           "time/sps": sps,
           "time/wall": time.monotonic() - t0,
@@ -514,13 +578,20 @@ def _train(trainer, run_state, cfg, workdir, save, t0, progress: bool,
       })
       if math.isfinite(metrics.get("episode/success", math.nan)):
         recent_success = (recent_success + [metrics["episode/success"]])[-10:]
-      if metrics["iteration"] % cfg.train.log_every_iterations == 0:
+      top = {k: metrics[k] for k in ("curriculum/top_share",
+                                     "curriculum/top_success")
+             if k in metrics}
+      if learnt(metrics):
+        learnt_at = steps
+      if (metrics["iteration"] % cfg.train.log_every_iterations == 0
+          or learnt_at is not None):
         logger.write(steps, metrics)
       bar.update(per_iter)
       bar.set_postfix(
           sps=f"{sps:,.0f}",
           success=f"{metrics.get('episode/success', math.nan):.2f}",
-          level=f"{metrics.get('curriculum/level', 0.0):.1f}",
+          top=f"{metrics.get('curriculum/top_share', 0.0):.2f}",
+          top_success=f"{metrics.get('curriculum/top_success', 0.0):.2f}",
           refresh=False,
       )
       if steps - last_ckpt >= cfg.train.checkpoint_every_steps:
@@ -540,6 +611,9 @@ def _train(trainer, run_state, cfg, workdir, save, t0, progress: bool,
       "compile_s": compile_s,
       "train_s": t_train,
       "stopped_early": stop.requested and steps < total,
+      "learnt_at_env_steps": learnt_at,
+      "top_share": top.get("curriculum/top_share"),
+      "top_success": top.get("curriculum/top_success"),
   }
 
 
@@ -551,13 +625,26 @@ def _finish(cfg, workdir: pathlib.Path, result: dict, t0: float):
       "checkpoint": str(workdir / "checkpoints" / str(steps)),
       **{k: v for k, v in result.items() if k != "env_steps"},
   }
+  policy = None
+  if not result["stopped_early"]:  # a finished run is exported
+    policy = workdir / "policy"
+    _, params, meta = checkpoint.load_policy(workdir)
+    checkpoint.export_policy(policy, params, meta, overwrite=True)
+    summary["policy"] = str(policy)
   (workdir / "summary.json").write_text(json.dumps(summary, indent=1))
   print(f"\ndone: {steps:,} env steps in {time.monotonic() - t0:.0f} s"
         f" (compile {result['compile_s'] or 0:.0f} s); checkpoint"
         f" {summary['checkpoint']}")
+  if result["learnt_at_env_steps"] is not None:
+    print(f"task learnt: top-level training success >="
+          f" {cfg.train.stop_top_success} for {cfg.train.stop_iterations}"
+          f" iterations (top share {result['top_share']:.2f}, success"
+          f" {result['top_success']:.2f})")
   print("training success rate (last iterations):"
         f" {result['final_training_success']:.3f}")
-  print(f"evaluate: python -m quadchair.evaluate {workdir} --task"
+  if policy is not None:
+    print(f"exported the policy to {policy}")
+  print(f"evaluate: python -m quadchair.evaluate {policy or workdir} --task"
         f" {cfg.env.task} --episodes 100")
 
 

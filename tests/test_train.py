@@ -6,6 +6,7 @@ of the compile time. The runs are tiny: a few PPO iterations of 4 envs.
 """
 
 import json
+import re
 import signal
 import subprocess
 import sys
@@ -219,6 +220,52 @@ def test_resume_with_more_envs_keeps_levels_and_step_count(
   assert meta["env_steps"] == 6 * PER_ITER
 
 
+FRONTIER = ["--config.env.curriculum.enabled=true",
+            "--config.env.curriculum.mode=frontier",
+            "--config.env.curriculum.distance_levels=2",
+            "--config.env.curriculum.kick_levels=0",
+            "--config.env.curriculum.distance_min=0.5",
+            "--config.env.curriculum.distance_max=0.6",
+            "--config.env.curriculum.min_episodes=1",
+            "--config.env.curriculum.promote_rate=0.05"]
+
+
+@pytest.mark.slow
+def test_frontier_run_logs_the_population_and_stops_once_learnt(cache_env,
+                                                                tmp_path):
+  """The frontier curriculum's metrics reach metrics.jsonl; a resume on
+  more envs keeps its table; the stop rule ends the run before
+  num_timesteps once the top level's training success holds, exports the
+  policy and prints the command that evaluates it."""
+  work = tmp_path / "frontier"
+  train_tiny(cache_env, work, *FRONTIER,
+             f"--config.ppo.num_timesteps={3 * PER_ITER}")
+  lines = [json.loads(l) for l in open(work / "metrics.jsonl")]
+  for key in ("curriculum/top_share", "curriculum/top_success",
+              "curriculum/frontier", "curriculum/share_L0",
+              "curriculum/success_L1"):
+    assert key in lines[-1], key
+  assert sum(lines[-1][f"curriculum/share_L{i}"] for i in (0, 1)) == (
+      pytest.approx(1.0))
+  episodes = [l["episode/count"] for l in lines]
+  assert sum(episodes) > 0  # the table has something to keep
+
+  proc = train_tiny(cache_env, work, *FRONTIER, "--resume",
+                    "--config.ppo.num_envs=8",
+                    "--config.train.stop_top_success=0.01",
+                    "--config.train.stop_iterations=1",
+                    f"--config.ppo.num_timesteps={60 * PER_ITER}")
+  kept = re.search(r"level table kept \((\d+) recent episodes\)",
+                   proc.stdout)
+  assert kept and int(kept.group(1)) > 0, proc.stdout
+  assert "task learnt" in proc.stdout, proc.stdout
+  summary = json.loads((work / "summary.json").read_text())
+  assert summary["env_steps"] < 60 * PER_ITER
+  assert summary["learnt_at_env_steps"] == summary["env_steps"]
+  assert (work / "policy" / "meta.json").is_file()
+  assert f"python -m quadchair.evaluate {work / 'policy'}" in proc.stdout
+
+
 def test_resampled_levels_come_from_the_saved_envs():
   from quadchair import curriculum  # pylint: disable=import-outside-toplevel
 
@@ -297,13 +344,19 @@ def test_a_cpu_gets_c_mujoco_and_the_cpu_layout_unless_told_otherwise():
   assert not changed
   # A flag on the command line wins over the CPU layout, and a forced
   # backend stays.
-  told = config_lib.apply_overrides(cfg, [("ppo.num_envs", "512"),
+  told = config_lib.apply_overrides(cfg, [("ppo.batch_size", "64"),
                                           ("env.backend", "mjx")])
-  mine, _ = train.resolve_hardware(told, "cpu", {"ppo.num_envs",
+  mine, _ = train.resolve_hardware(told, "cpu", {"ppo.batch_size",
                                                  "env.backend"})
-  assert mine.ppo.num_envs == 512 and mine.env.backend == "mjx"
+  assert mine.ppo.batch_size == 64 and mine.env.backend == "mjx"
   assert mine.ppo.num_minibatches == cfg.cpu.num_minibatches != (
       cfg.ppo.num_minibatches)  # the fields not given still follow the CPU
+  # An env count on the command line asks for the preset's own (GPU)
+  # layout at that size: one unroll per env, its minibatches and schedule.
+  told = config_lib.apply_overrides(cfg, [("ppo.num_envs", "4096")])
+  big, changed = train.resolve_hardware(told, "cpu", {"ppo.num_envs"})
+  assert not changed and big.ppo.num_envs == 4096
+  assert big.ppo.to_dict() == {**cfg.ppo.to_dict(), "num_envs": 4096}
 
 
 def test_presets_and_models_load_from_any_working_directory(tmp_path,

@@ -8,9 +8,12 @@ and the changes that make the task learnable from the first exploration,
 each measured in experiments/learnability.md:
 
 - curriculum: 4 distance levels (1 -> 7 m, 10 -> 57 kg) then 6 kick levels
-  of 2 cm; an env moves up after each success and down after two failures
-  in a row (legged_gym's rule; the paper: 8 of 10), so the budget reaches the
-  full stair early;
+  of 2 cm, under the population's frontier rule (quadchair/curriculum.py):
+  a level is passed once 80 % of its last ~200 episodes, over all envs,
+  succeed, and each reset draws its level mostly at the lowest level not
+  passed, so the env steps to the full stair do not grow with the env
+  count (experiments/scale/); the run stops once the top level's training
+  success holds 0.97 for 5 iterations;
 - the spline TG (the authors' code's alternative to the paper's sine: a
   gentler touch-down) and one shared frequency offset (per-leg noise drifts
   the trot's phases apart);
@@ -29,8 +32,13 @@ each measured in experiments/learnability.md:
   ending the episode (evaluation still counts it as a failure), and the top
   level's riser jitter only goes down (the chair clears 12 cm, not 14);
 - PPO: a ~6.7 s discount horizon (gamma 0.997 at 50 Hz), rewards scaled to
-  goal = +10, fall = -1, Playground's 256 x 32 minibatch layout, entropy
-  5e-3, initial action std 0.15, clipped normalised observations.
+  goal = +10, fall = -1, entropy 5e-3, initial action std 0.15, clipped
+  normalised observations; for thousands of envs (the GPU layout, 8192)
+  one unroll of 20 steps per env per update in 4 minibatches (>= 10k
+  samples each from 1024 envs up), 5 epochs and brax's adaptive-KL learning
+  rate (legged_gym's layout); on a CPU the 256-env layout of
+  quadchair.config.base_config (256 x 8 minibatches, 4 epochs, a fixed
+  3e-4) instead.
 
 `ascent_paper` keeps the paper's reward only.
 """
@@ -64,16 +72,24 @@ def get_config():
   cur.distance_levels = 4
   cur.kick_levels = 6
   cur.distance_min = 1.0
-  cur.window = 2
-  cur.promote = 1
-  cur.demote = 0
+  cur.mode = "frontier"
+  cur.memory = 200  # episodes per level
+  cur.min_episodes = 30
+  cur.promote_rate = 0.8
+  cur.review_share = 0.05
+  cur.ahead_share = 0.15
+  c.train.stop_top_success = 0.97
+  c.train.stop_iterations = 5
   ppo = c.ppo
-  ppo.num_timesteps = 150_000_000
-  ppo.num_envs = 4096
-  ppo.batch_size = 256
-  ppo.num_minibatches = 32
+  ppo.num_timesteps = 60_000_000  # a cap: the stop rule ends a run sooner
+  ppo.num_envs = 8192
+  ppo.batch_size = 0  # one unroll per env per update
+  ppo.num_minibatches = 4
   ppo.unroll_length = 20
-  ppo.num_updates_per_batch = 4
+  ppo.num_updates_per_batch = 5
+  ppo.learning_rate = 3e-4
+  ppo.learning_rate_schedule = "adaptive_kl"
+  ppo.desired_kl = 0.01
   ppo.discounting = 0.997
   ppo.gae_lambda = 0.95
   ppo.reward_scaling = 1e-3

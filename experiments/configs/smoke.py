@@ -34,4 +34,6 @@ def get_config():
   ppo.value_hidden_layer_sizes = (64, 64)
   c.train.checkpoint_every_steps = 20_480
   c.cpu.num_envs = c.cpu.batch_size = c.cpu.num_minibatches = 0  # CPU-sized
+  c.cpu.num_updates_per_batch = 0
+  c.cpu.learning_rate_schedule = ""
   return c

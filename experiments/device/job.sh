@@ -1,11 +1,13 @@
 #!/usr/bin/env bash
-# One device call does the whole job (issue 15): install the carried wheels,
-# train ascent and descent side by side on the one GPU for TRAIN_S seconds
-# (SIGTERM then writes a checkpoint), export both policies, evaluate them in
-# C MuJoCo on the machine's CPU cores, and pack under OUT what a fresh
-# machine resumes from: per task one .tgz with the latest checkpoint
-# (policy, optimiser, normaliser, curriculum levels; no env state, so it
-# stays small), the exported policy, metrics.jsonl, the logs and the report.
+# One device call does the whole job (issues 15, 28): install the carried
+# wheels, train ascent and descent side by side on the one GPU from their
+# presets (8192 envs each, the frontier curriculum) until each task is learnt
+# (the presets' stop rule) or TRAIN_S seconds pass (SIGTERM then writes a
+# checkpoint), export both policies, evaluate them in C MuJoCo on the
+# machine's CPU cores, and pack under OUT what a fresh machine resumes from:
+# per task one .tgz with the latest checkpoint (policy, optimiser,
+# normaliser, curriculum levels and table; no env state, so it stays small),
+# the exported policy, metrics.jsonl, the logs and the report.
 #
 #   experiments/device/job.sh OUT [TRAIN_S] [EVAL_EPISODES] [overrides...]
 #
@@ -19,7 +21,7 @@
 # CPU test: DEVICE_JOB_CPU=1 skips the wheel install; RUNS and CARRY
 # replace ./runs and ./.device_carry (see tests/test_device_job.py).
 set -uo pipefail
-out=$1; train_s=${2:-330}; episodes=${3:-32}; shift $(( $# < 3 ? $# : 3 ))
+out=$1; train_s=${2:-400}; episodes=${3:-40}; shift $(( $# < 3 ? $# : 3 ))
 here=$(cd "$(dirname "$0")/../.." && pwd)
 cd "$here"
 runs=${RUNS:-$here/runs}
@@ -83,7 +85,7 @@ for task in "${tasks[@]}"; do
 done
 
 for task in "${tasks[@]}"; do
-  python3 -m quadchair.export "$runs/$task" "$runs/$task/policy" \
+  python3 -m quadchair.export "$runs/$task" "$runs/$task/policy" --force \
     > "$runs/$task/export.log" 2>&1 || log "$task: export failed"
 done
 workers=$(( $(nproc) / ${#tasks[@]} ))
