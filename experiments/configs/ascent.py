@@ -51,6 +51,11 @@ def get_config():
   c = config.base_config("ascent")
   c.name = "ascent"
   env = c.env
+  # s, the time limit (the paper: 40). The shipped climbs and descents take
+  # ~5 s; at thousands of envs and a ~20M-step budget each env lives only
+  # ~100 s, and a stalled episode held for 40 s costs two of its rounds
+  # (experiments/scale/README.md). Evaluation keeps the trained limit.
+  env.episode_length_s = 20.0
   env.gait.shape = "spline"
   env.gait.frequency_mode = "shared"
   env.chair.recline = 0.2  # rad, seat tilted back while walking
