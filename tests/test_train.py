@@ -227,7 +227,8 @@ FRONTIER = ["--config.env.curriculum.enabled=true",
             "--config.env.curriculum.distance_min=0.5",
             "--config.env.curriculum.distance_max=0.6",
             "--config.env.curriculum.min_episodes=1",
-            "--config.env.curriculum.promote_rate=0.05"]
+            "--config.env.curriculum.promote_rate=0.05",
+            "--config.env.curriculum.demote_rate=0.0"]
 
 
 @pytest.mark.slow
@@ -322,6 +323,23 @@ def test_bare_preset_and_dotted_overrides():
         (["--config.ppo.reward_scaling=0"], "ppo.reward_scaling=0.0"),
         (["--config.ppo.init_noise_std=-1"], "ppo.init_noise_std=-1.0"),
         (["--config.ppo.max_grad_norm=0"], "ppo.max_grad_norm=0.0"),
+        # Layouts and curricula that cannot work.
+        (["--config.ppo.num_envs=4096", "--config.ppo.batch_size=0",
+          "--config.ppo.num_minibatches=3"], "use a divisor of 4096"),
+        (["--config.ppo.num_envs=4", "--config.ppo.batch_size=0",
+          "--config.ppo.num_minibatches=8"], "use a divisor of 4"),
+        (["--config.ppo.learning_rate_schedule=adaptive"],
+         "ppo.learning_rate_schedule='adaptive'"),
+        (["--config.ppo.learning_rate_schedule=adaptive_kl",
+          "--config.ppo.learning_rate=0.1"], "under the adaptive_kl schedule"),
+        (["--config.env.curriculum.mode=frontier",
+          "--config.env.curriculum.review_share=0.4",
+          "--config.env.curriculum.ahead_share=0.6"],
+         "leaves the frontier no resets"),
+        (["--config.env.curriculum.min_episodes=500"],
+         "curriculum.min_episodes=500"),
+        (["--config.train.stop_top_success=1.5"],
+         "train.stop_top_success=1.5"),
     ],
 )
 def test_bad_input_is_one_line(argv, message, capsys, monkeypatch):

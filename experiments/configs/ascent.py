@@ -34,9 +34,10 @@ each measured in experiments/learnability.md:
 - PPO: a ~6.7 s discount horizon (gamma 0.997 at 50 Hz), rewards scaled to
   goal = +10, fall = -1, entropy 5e-3, initial action std 0.15, clipped
   normalised observations; for thousands of envs (the GPU layout, 8192)
-  one unroll of 20 steps per env per update in 4 minibatches (>= 10k
-  samples each from 1024 envs up), 5 epochs and brax's adaptive-KL learning
-  rate (legged_gym's layout); on a CPU the 256-env layout of
+  one unroll of 20 steps per env per update in 8 minibatches (>= 10k
+  samples each from 4096 envs up), 5 epochs and brax's adaptive-KL learning
+  rate at a KL of 0.02 (legged_gym's layout, its KL target matched to what
+  the CPU layout moves per minibatch); on a CPU the 256-env layout of
   quadchair.config.base_config (256 x 8 minibatches, 4 epochs, a fixed
   3e-4) instead.
 
@@ -89,12 +90,15 @@ def get_config():
   ppo.num_timesteps = 60_000_000  # a cap: the stop rule ends a run sooner
   ppo.num_envs = 8192
   ppo.batch_size = 0  # one unroll per env per update
-  ppo.num_minibatches = 4
+  ppo.num_minibatches = 8
   ppo.unroll_length = 20
   ppo.num_updates_per_batch = 5
   ppo.learning_rate = 3e-4
   ppo.learning_rate_schedule = "adaptive_kl"
-  ppo.desired_kl = 0.01
+  # The CPU layout that trained the shipped policies moved the policy by a
+  # mean KL of 0.022-0.026 per minibatch (experiments/curves/cpu_*); 0.01
+  # (legged_gym's) held a 4096-env run to 0.015 at half the CPU's rate.
+  ppo.desired_kl = 0.02
   ppo.discounting = 0.997
   ppo.gae_lambda = 0.95
   ppo.reward_scaling = 1e-3
