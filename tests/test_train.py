@@ -367,8 +367,8 @@ def test_a_cpu_gets_c_mujoco_and_the_cpu_layout_unless_told_otherwise():
   mine, _ = train.resolve_hardware(told, "cpu", {"ppo.batch_size",
                                                  "env.backend"})
   assert mine.ppo.batch_size == 64 and mine.env.backend == "mjx"
-  assert mine.ppo.num_minibatches == cfg.cpu.num_minibatches != (
-      cfg.ppo.num_minibatches)  # the fields not given still follow the CPU
+  assert mine.ppo.num_updates_per_batch == cfg.cpu.num_updates_per_batch != (
+      cfg.ppo.num_updates_per_batch)  # the fields not given follow the CPU
   # An env count on the command line asks for the preset's own (GPU)
   # layout at that size: one unroll per env, its minibatches and schedule.
   told = config_lib.apply_overrides(cfg, [("ppo.num_envs", "4096")])
