@@ -361,3 +361,27 @@ def test_mjx_nan_ends_only_that_episode_as_diverged(env, fns, rollout):
   c = env.config.reward
   assert float(out.reward[2]) == c.scales.fall * c.fall
   assert np.all(np.isfinite(np.asarray(out.pipeline_state.qpos)))
+
+
+def test_share_curriculum_pools_the_batch_into_every_env(env, fns):
+  """The episodes that end in one step, over all envs of the batch, land
+  in the level table each env carries (the trainer's pooling step)."""
+  state = fns["reset"](jax.random.split(jax.random.PRNGKey(3), B))
+  n = curriculum.num_levels(env.config.curriculum)
+  level = jp.array([0, 2, 2, n - 1], jp.float32)
+  done = jp.array([1.0, 1.0, 0.0, 1.0])
+  success = jp.array([1.0, 0.0, 1.0, 1.0])
+  metrics = {**state.metrics, "episode/level": level * done,
+             "episode/success": success * done}
+  shared = env.share_curriculum(state.replace(done=done, metrics=metrics))
+  table = shared.info["cur_table"]
+  want = np.zeros(n)
+  want[[0, 2, n - 1]] = 1.0
+  for i in range(B):  # the same table in every env
+    np.testing.assert_array_equal(table.episodes[i], want)
+    np.testing.assert_array_equal(
+        np.asarray(table.successes[i])[[0, 2, n - 1]], [1.0, 0.0, 1.0])
+  # Pooled again with nothing ending: the counts stay.
+  again = env.share_curriculum(shared.replace(done=0 * done))
+  np.testing.assert_array_equal(again.info["cur_table"].episodes,
+                                table.episodes)
