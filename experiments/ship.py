@@ -3,7 +3,8 @@
   python experiments/ship.py --run ascent=runs/cpu_ascent \
       --run descent=runs/cpu_descent --episodes 200 --cell-episodes 50 \
       --workers 2 [--mjx-episodes 16] [--machine "2-core CPU, C MuJoCo"] \
-      [--eval-override chair.tilt_leveling=True]
+      [--eval-override chair.tilt_leveling=True] \
+      [--executor ray [--ray-address HOST:PORT] [--retries 2]]
 
 For each TASK=WORKDIR: exports the workdir's latest checkpoint to
 models/policies/TASK (replacing an older export), evaluates it with
@@ -13,7 +14,9 @@ then per riser (flat, 4, 8, 10, 12, 14, 16 cm) and per passenger (10,
 35, 57, 80 kg) over `--cell-episodes`, and writes the model card
 (models/policies/TASK/README.md) and experiments/results.md from the
 evaluator's reports (also kept as JSON next to them). No number in either
-file is typed by hand: rerun this script to refresh them.
+file is typed by hand: rerun this script to refresh them. The episodes
+run on this machine's process pool of `--workers`, or with `--executor
+ray` on Ray actors (quadchair.executor); the numbers are the same.
 
 `--eval-override KEY=VALUE` (env keys, as the evaluator's
 --config.env.KEY=VALUE) sets what the policy does not command, such as the
@@ -39,6 +42,7 @@ sys.path.insert(0, str(ROOT))
 
 from quadchair import checkpoint  # pylint: disable=wrong-import-position
 from quadchair import compat  # pylint: disable=wrong-import-position
+from quadchair import executor as executor_lib  # pylint: disable=wrong-import-position
 from quadchair.env import TASKS  # pylint: disable=wrong-import-position
 
 compat.import_mjx_quietly()
@@ -82,12 +86,14 @@ def _training(workdir: pathlib.Path) -> dict:
   }
 
 
-def _evaluate(policy, task, episodes, workers, extra=(), **overrides):
-  """(report, rows) of `episodes` seeded episodes (seeds 0..N-1); the
-  report also lists each seed's success."""
+def _evaluate(policy, task, episodes, workers, extra=(), executor=None,
+              **overrides):
+  """(report, rows) of `episodes` seeded episodes (seeds 0..N-1) on
+  `executor`; the report also lists each seed's success."""
   scenario = evaluate.Scenario(task=task, extra=extra, **overrides)
   rows, meta = evaluate.run_episodes(policy, scenario, episodes, workers,
-                                     seed=0, progress=False)
+                                     seed=0, progress=False,
+                                     executor=executor)
   report = evaluate.summarize(rows, scenario, meta)
   report["successes"] = [bool(r["success"]) for r in rows]
   return report, rows
@@ -144,8 +150,10 @@ def ci_cell(risers) -> dict | None:
   """The highest riser whose every evaluated episode reached the goal: the
   scenario CI replays (its first CI_SEEDS seeds) to check the shipped
   policy still climbs it. A riser it climbs only sometimes is left out: on
-  another CPU the same seed may round differently and end otherwise."""
-  done = [r for r, rep in risers if all(rep["successes"])]
+  another CPU the same seed may round differently and end otherwise; so
+  is one with episodes lost to dead workers."""
+  done = [r for r, rep in risers
+          if all(rep["successes"]) and not rep.get("failures")]
   return ({"riser": max(done), "seeds": list(range(CI_SEEDS))} if done
           else None)
 
@@ -176,6 +184,19 @@ def curve(workdir: pathlib.Path, name: str = "metrics.jsonl",
         f" {fmt(r, 'episode/touch', '{:.2f}')} |"
         f" {fmt(r, 'loss/policy_dist_mean_std', '{:.3f}')} |")
   return "\n".join(lines)
+
+
+def lost(labelled) -> str:
+  """A sentence naming the seeds whose worker died on every try, per
+  (label, report) pair, or "" when none was lost."""
+  parts = []
+  for label, r in labelled:
+    seeds = [str(f["seed"]) for f in r.get("failures", [])]
+    if seeds:
+      parts.append(f"{label}: seeds {', '.join(seeds)}")
+  return ("Episodes lost to workers that died on every try (in no row"
+          " above; rerun to fill them in): " + "; ".join(parts) + "."
+          if parts else "")
 
 
 def _ci(r: dict) -> str:
@@ -244,7 +265,7 @@ def _steps(n) -> str:
   return f"{n:,}" if n is not None else "an unrecorded number of"
 
 
-def ship(task, workdir, args) -> str:
+def ship(task, workdir, args, executor=None) -> str:
   out = ROOT / "models" / "policies" / task
   _, params, meta = checkpoint.load_policy(workdir)
   start = _started_from(meta)
@@ -253,17 +274,18 @@ def ship(task, workdir, args) -> str:
                   out / "metrics.jsonl")
   train = _training(pathlib.Path(workdir))
   extra = task_overrides(args.eval_override, task)
-  full, rows = _evaluate(out, task, args.episodes, args.workers, extra)
+  full, rows = _evaluate(out, task, args.episodes, args.workers, extra,
+                         executor)
   risers = [(r, _evaluate(out, task, args.cell_episodes, args.workers,
-                          extra, riser=r)[0]) for r in RISERS]
+                          extra, executor, riser=r)[0]) for r in RISERS]
   masses = [(m, _evaluate(out, task, args.cell_episodes, args.workers,
-                          extra, mass=m)[0]) for m in MASSES]
+                          extra, executor, mass=m)[0]) for m in MASSES]
   gap = None
   if args.mjx_episodes:  # the same seeds' episodes in MJX
     n = min(args.mjx_episodes, len(rows))
     mjx = evaluate.mjx_outcomes(out, evaluate.Scenario(task=task,
                                                        extra=extra),
-                                list(range(n)))
+                                [r["seed"] for r in rows[:n]])
     cpu = np.array([r["success"] for r in rows[:n]])
     gap = evaluate.sampling_gap(cpu, mjx)
   reports = {"full": full, "risers": dict(risers), "masses": dict(masses),
@@ -307,6 +329,11 @@ def ship(task, workdir, args) -> str:
       "",
       comfort_targets(full),
   ]
+  gone = lost([("full difficulty", full),
+               *[(f"riser {r * 100:.0f} cm", rep) for r, rep in risers],
+               *[(f"passenger {m:.0f} kg", rep) for m, rep in masses]])
+  if gone:
+    lines += ["", gone]
   lines += ["", "Training curve (metrics.jsonl here; training episodes,"
             " all levels mixed):", "", curve(out)]
   if gap:
@@ -333,12 +360,18 @@ def main():
   p.add_argument("--curve", action="append", default=[],
                  help="LABEL=WORKDIR: another run's training curve for"
                  " results.md (e.g. an earlier GPU run)")
+  executor_lib.add_flags(p)
   args = p.parse_args()
   args.eval_override = tuple(args.eval_override)
   cards = []
-  for item in args.run:
-    task, workdir = item.split("=", 1)
-    cards.append(ship(task, pathlib.Path(workdir), args))
+  try:
+    with executor_lib.from_args(args, args.workers) as ex:
+      for item in args.run:
+        task, workdir = item.split("=", 1)
+        cards.append(ship(task, pathlib.Path(workdir), args, ex))
+  except executor_lib.ExecutorError as e:
+    print(f"error: {e}", file=sys.stderr)
+    sys.exit(2)
   cmd = " ".join(["python experiments/ship.py"] + sys.argv[1:])
   text = ("# Results\n\nWritten by\n\n    " + cmd + "\n\nfrom the"
           " evaluator's reports (models/policies/*/eval.json). Each"

@@ -1,7 +1,8 @@
 """The whole trip with the shipped policies, over many seeds (issue 15.5).
 
   python experiments/trips.py --trips 20 --workers 2 [--riser 0.12] \
-      [--task ascent --task descent] [--out runs/trips]
+      [--task ascent --task descent] [--out runs/trips] \
+      [--executor ray [--ray-address HOST:PORT] [--retries 2]]
 
 For each task, `quadchair.trip` (drive, detect the stairs, transform, climb,
 transform back, drive on) with models/policies/TASK on the paper's straight
@@ -11,16 +12,25 @@ controllers and springs); seed 0 also records trip.mp4. Writes each trip's
 report under OUT/TASK/SEED/ and the table (success with its 95 % Wilson
 interval, how the failures ended, per-phase seat comfort) to
 experiments/trips.md. No number in it is typed by hand: rerun this script.
+A report already under OUT for the same export, riser, start noise,
+ramp-down and card settings is reused, so an interrupted run resumes. The
+trips run on this machine's process pool, or with `--executor ray` on Ray
+actors (quadchair.executor), the policy loaded once per worker; what each
+trip writes comes back here, whichever machine ran it.
 """
 
 import argparse
 import collections
 import json
-import multiprocessing
+import os
 import pathlib
 import shutil
 import sys
+import tempfile
 
+# Before mujoco is imported (it reads it): trips render seed 0's video,
+# here when one worker runs them in this process.
+os.environ.setdefault("MUJOCO_GL", "egl")
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
@@ -29,32 +39,77 @@ from quadchair import compat  # pylint: disable=wrong-import-position
 compat.import_mjx_quietly()
 
 from quadchair import evaluate  # pylint: disable=wrong-import-position
+from quadchair import executor as executor_lib  # pylint: disable=wrong-import-position
 from quadchair import trip  # pylint: disable=wrong-import-position
 
 PHASES = ("drive", "to_walk", "climb", "settle", "to_wheel", "drive_goal")
 
 
-def one_trip(job) -> dict:
-  """Runs one trip in a worker process; returns its report. A report
-  already under OUT for the same policy export and riser is reused, so an
-  interrupted or per-task run resumes."""
-  task, seed, riser, policy_dir, out, fps, noise, settle_s = job
-  done = out / task / str(seed) / "report.json"
-  overrides = card_overrides(policy_dir)
-  stamp = json.dumps([_stamp(policy_dir), riser, noise, settle_s,
-                      overrides])
-  if done.is_file():
-    report = json.loads(done.read_text())
-    if report.get("trips_stamp") == stamp:
-      return report
-  cfg = trip.TripConfig(task=task, spec=trip.trip_spec(riser=riser),
-                        seed=seed, fps=fps, start_noise=tuple(noise),
-                        settle_s=settle_s, env_overrides=overrides)
-  policy, env_cfg = trip.load_policy(policy_dir, task)
-  report = trip.run(cfg, policy, env_cfg, done.parent, str(policy_dir))
+def run_trip(state, item) -> tuple[dict, bytes | None]:
+  """One trip in a worker: (its report, trip.mp4's bytes or None).
+
+  `state`: trip.load_policy's (policy, env config); `item`: (TripConfig,
+  the policy's name for the report). It runs in a scratch folder: the
+  driver keeps what comes back under OUT.
+  """
+  policy, env_cfg = state
+  cfg, name = item
+  with tempfile.TemporaryDirectory() as tmp:
+    report = trip.run(cfg, policy, env_cfg, tmp, name)
+    video = pathlib.Path(tmp) / "trip.mp4"
+    return report, (video.read_bytes() if video.is_file() else None)
+
+
+def _kept(done: pathlib.Path, stamp: str) -> dict | None:
+  """The report at `done` if it was made with `stamp`."""
+  if not done.is_file():
+    return None
+  report = json.loads(done.read_text())
+  return report if report.get("trips_stamp") == stamp else None
+
+
+def _keep(report: dict, video: bytes | None, folder: pathlib.Path,
+          stamp: str) -> dict:
+  """Writes a trip's report.json (and trip.mp4) under `folder`."""
+  folder.mkdir(parents=True, exist_ok=True)
+  if video is not None:
+    (folder / "trip.mp4").write_bytes(video)
+    report["video"] = str(folder / "trip.mp4")
   report["trips_stamp"] = stamp
-  done.write_text(json.dumps(report, indent=1))
+  (folder / "report.json").write_text(json.dumps(report, indent=1))
   return report
+
+
+def run_task(task: str, args, executor) -> tuple[list, list]:
+  """(reports in seed order, seeds lost to workers that died on every
+  try) of `task`'s trips: kept reports reused, the rest run on
+  `executor`."""
+  policy_dir = args.policies / task
+  overrides = card_overrides(policy_dir)
+  stamp = json.dumps([_stamp(policy_dir), args.riser,
+                      list(args.start_noise), args.settle_s, overrides])
+  reports, todo = {}, []
+  for seed in range(args.trips):
+    report = _kept(args.out / task / str(seed) / "report.json", stamp)
+    if report is not None:
+      reports[seed] = report
+      continue
+    cfg = trip.TripConfig(
+        task=task, spec=trip.trip_spec(riser=args.riser), seed=seed,
+        fps=10.0 if seed == 0 else 0.0, start_noise=tuple(args.start_noise),
+        settle_s=args.settle_s, env_overrides=overrides)
+    todo.append((cfg, str(policy_dir)))
+  job = executor_lib.Job(
+      trip.load_policy, (executor_lib.Policy(str(policy_dir)), task),
+      run_trip)
+  lost = []
+  for (cfg, _), out in executor.map(job, todo) if todo else ():
+    if isinstance(out, executor_lib.Failed):
+      lost.append(cfg.seed)
+    else:
+      reports[cfg.seed] = _keep(*out, args.out / task / str(cfg.seed),
+                                stamp)
+  return [reports[s] for s in sorted(reports)], sorted(lost)
 
 
 def card_overrides(policy_dir: pathlib.Path) -> tuple:
@@ -88,7 +143,7 @@ def _seat_a_w(reports, phase: str) -> str:
   return f"{sum(vals) / len(vals):.2f} ({len(vals)})" if vals else "-"
 
 
-def task_table(task: str, reports: list, riser: float) -> str:
+def task_table(task: str, reports: list, riser: float, lost=()) -> str:
   n = len(reports)
   wins = sum(r["success"] for r in reports)
   lo, hi = evaluate.wilson(wins, n)
@@ -101,7 +156,9 @@ def task_table(task: str, reports: list, riser: float) -> str:
       f"Success {wins} of {n}: {wins / n:.2f} (95 % CI {lo:.2f}-{hi:.2f});"
       " video of seed 0: "
       f"{reports[0].get('video', 'none')}. Distinct trips (by outcome, end"
-      f" time and end position): {distinct} of {n}.", "",
+      f" time and end position): {distinct} of {n}."
+      + (" Lost to workers that died on every try (in no count here):"
+         f" seeds {', '.join(map(str, lost))}." if lost else ""), "",
       "| how failed trips ended | trips |", "| --- | --- |",
       *([f"| {k} | {v} |" for k, v in ends.most_common()]
         or ["| (none failed) | 0 |"]), "",
@@ -135,17 +192,17 @@ def main():
                  default=ROOT / "experiments" / "figures",
                  help="where seed 0's trip.mp4 is kept as trip_TASK.mp4"
                  " (empty: not kept)")
+  executor_lib.add_flags(p)
   args = p.parse_args()
   tasks = args.task or ["ascent", "descent"]
-  jobs = [(t, s, args.riser, args.policies / t, args.out,
-           10.0 if s == 0 else 0.0, list(args.start_noise), args.settle_s)
-          for t in tasks for s in range(args.trips)]
-  ctx = multiprocessing.get_context("spawn")
-  with ctx.Pool(args.workers) as pool:
-    reports = pool.map(one_trip, jobs, chunksize=1)
-  by_task = collections.defaultdict(list)
-  for r in reports:
-    by_task[r["task"]].append(r)
+  by_task, lost = {}, {}
+  try:
+    with executor_lib.from_args(args, args.workers) as ex:
+      for t in tasks:
+        by_task[t], lost[t] = run_task(t, args, ex)
+  except (executor_lib.ExecutorError, trip.TripError) as e:
+    print(f"error: {e}", file=sys.stderr)
+    sys.exit(2)
   for t in tasks:  # seed 0's video, kept next to the table
     video = args.out / t / "0" / "trip.mp4"
     if args.videos and video.is_file():
@@ -165,7 +222,7 @@ def main():
           f" {trip.SETTLE_S:g} s;"
           " experiments/trips_settle_1s.md holds the same ascent trips with"
           " the earlier 1 s).\n\n"
-          + "\n\n".join(task_table(t, by_task[t], args.riser)
+          + "\n\n".join(task_table(t, by_task[t], args.riser, lost[t])
                         for t in tasks) + "\n")
   args.md.write_text(text)
   (args.out / "summary.json").write_text(json.dumps(

@@ -5,26 +5,29 @@
       [--video run.mp4] [--riser 0.12] [--tread 0.30] [--steps 10]
       [--width 2.0] [--mass 57] [--start-noise 0.15,10]
       [--config.env.KEY=VALUE ...] [--mjx-episodes 64]
+      [--executor ray [--ray-address HOST:PORT] [--retries 2]]
 
 CHECKPOINT is a training workdir, a checkpoints/<step> folder or an exported
 policy (models/policies/ascent). Episodes run in worker processes on CPU
 MuJoCo (`mj_step`) with the env's own TG / IK / observation code
 (quadchair.cpu_sim) and the policy's deterministic action; episode i uses
 seed `--seed + i`, so a report is reproducible and independent of the
-number of workers. The task is the checkpoint's unless --task says
-otherwise; the scene is the full-difficulty task unless overridden:
-riser = the curriculum's maximum, goal 7 m, the heaviest passenger.
+number of workers and of where they run (`--executor`: this machine's
+process pool, or Ray actors; see quadchair.executor). The task is the
+checkpoint's unless --task says otherwise; the scene is the
+full-difficulty task unless overridden: riser = the curriculum's maximum,
+goal 7 m, the heaviest passenger.
 
 A grid (`--grid cells.json`, see `run_grid`) runs many such cells as one
 resumable job and writes one table.
 """
 
 import argparse
+import contextlib
 import csv
 import dataclasses
 import json
 import math
-import multiprocessing
 import os
 import pathlib
 import sys
@@ -34,6 +37,7 @@ import time
 import numpy as np
 
 from quadchair import comfort
+from quadchair import executor as executor_lib
 from quadchair import suspension
 from quadchair import validation
 
@@ -396,25 +400,11 @@ class Worker:
     return [(pos, 0.6 * np.array([nav[0], nav[1], 0.0]), (0.1, 0.8, 0.1, 1))]
 
 
-_WORKER = None
-
-
-def _init_worker(path, scenario):
-  """Pool initializer; a failure is kept for `_run_seed` to raise.
-
-  A pool respawns a worker whose initializer raises, without end.
-  """
-  global _WORKER  # pylint: disable=global-statement
-  try:
-    _WORKER = Worker(path, scenario)
-  except Exception as e:  # pylint: disable=broad-except
-    _WORKER = e
-
-
-def _run_seed(seed):
-  if isinstance(_WORKER, Exception):
-    raise _WORKER
-  return _WORKER.episode(seed)
+def episode_job(path, scenario: Scenario) -> executor_lib.Job:
+  """Episodes of `scenario` with the policy at `path`, item = seed: one
+  Worker per worker process, the policy shipped to Ray nodes."""
+  return executor_lib.Job(
+      Worker, (executor_lib.Policy(str(path)), scenario), Worker.episode)
 
 
 # --------------------------------------------------------------------------
@@ -455,7 +445,11 @@ def _bands(av_stat):
 
 
 def summarize(rows, scenario: Scenario, meta: dict) -> dict:
+  """The report of `rows`; episodes whose worker died every time they ran
+  (meta's `failed_episodes`, from run_episodes) are counted and named,
+  outside every other statistic."""
   n = len(rows)
+  failed = meta.get("failed_episodes", [])
   s = sum(r["success"] for r in rows)
   lo, hi = wilson(s, n)
 
@@ -471,6 +465,8 @@ def summarize(rows, scenario: Scenario, meta: dict) -> dict:
       "checkpoint_env_steps": meta.get("env_steps"),
       "scenario": dataclasses.asdict(scenario),
       "episodes": n,
+      **({"failed_episodes": len(failed), "failures": failed} if failed
+         else {}),
       "success_rate": s / n if n else math.nan,
       "success_ci95": [lo, hi],
       "falls": sum(r["fall"] for r in rows),
@@ -505,8 +501,12 @@ def table(report: dict) -> str:
     v = report.get(key)
     return fmt.format(v["mean"]) if v else "-"
 
+  failures = report.get("failures", [])
   lines = [
       f"episodes            {report['episodes']}",
+      *([f"FAILED episodes     {len(failures)}, not counted anywhere below"
+         f" (seeds {', '.join(str(f['seed']) for f in failures)}: their"
+         " worker died on every try)"] if failures else []),
       f"success             {report['success_rate']:.3f}  (95% CI"
       f" {lo:.3f}-{hi:.3f})",
       f"falls / timeouts    {report['falls']} / {report['timeouts']}"
@@ -584,31 +584,37 @@ def write_csv(path: pathlib.Path, rows):
 
 
 def run_episodes(path, scenario: Scenario, episodes: int, workers: int,
-                 seed: int, progress=True):
-  """Runs `episodes` seeded episodes; rows sorted by seed.
+                 seed: int, progress=True, executor=None, label=None):
+  """Runs `episodes` seeded episodes; (rows sorted by seed, meta).
 
-  The whole scenario is built here first (checkpoint, config, staircase,
-  sizes), so bad input fails in one line before any worker process starts.
+  On `executor` (default: this machine's pool of `workers`). The whole
+  scenario is built here first (checkpoint, config, staircase, sizes), so
+  bad input fails in one line before any worker starts. Episodes whose
+  worker died on every try are listed in meta's `failed_episodes`.
   """
   seeds = [seed + i for i in range(episodes)]
   import tqdm  # pylint: disable=import-outside-toplevel
 
   worker = Worker(path, scenario)
-  bar = tqdm.tqdm(total=episodes, unit="ep", disable=not progress)
-  rows = []
-  if workers <= 1:
-    for s in seeds:
-      rows.append(worker.episode(s))
+  pool = executor or executor_lib.LocalPool(workers)
+  bar = tqdm.tqdm(total=episodes, unit="ep", disable=not progress,
+                  desc=label)
+  rows, failed = [], []
+  # Closed on the way out, so an interrupt stops the episodes in flight.
+  with contextlib.closing(pool.map(episode_job(path, scenario), seeds,
+                                   here=worker)) as results:
+    for s, out in results:
+      if isinstance(out, executor_lib.Failed):
+        failed.append({"seed": s, "attempts": out.attempts,
+                       "error": out.error})
+      else:
+        rows.append(out)
       bar.update(1)
-  else:
-    ctx = multiprocessing.get_context("spawn")
-    with ctx.Pool(workers, _init_worker, (str(path), scenario)) as pool:
-      for r in pool.imap_unordered(_run_seed, seeds):
-        rows.append(r)
-        bar.update(1)
   bar.close()
   rows.sort(key=lambda r: r["seed"])
-  return rows, worker.meta
+  failed.sort(key=lambda f: f["seed"])
+  return rows, ({**worker.meta, "failed_episodes": failed} if failed
+                else worker.meta)
 
 
 def render_video(path, scenario: Scenario, seed: int, out: pathlib.Path,
@@ -796,10 +802,15 @@ def _finished_cell(path: pathlib.Path, key: dict):
     print(f"{path.name}: made from another checkpoint, episode count or"
           " seed; running it again", file=sys.stderr)
     return None
+  if report.get("failed_episodes"):
+    print(f"{path.name}: {report['failed_episodes']} episodes failed last"
+          " time (their worker died); running it again", file=sys.stderr)
+    return None
   return report
 
 
-def run_grid(spec: dict, out_dir: pathlib.Path, progress: bool = True):
+def run_grid(spec: dict, out_dir: pathlib.Path, progress: bool = True,
+             executor=None):
   """Runs every cell not yet on disk; returns the combined table rows.
 
   spec = {"checkpoint": {"ascent": PATH, "descent": PATH} or PATH,
@@ -809,7 +820,9 @@ def run_grid(spec: dict, out_dir: pathlib.Path, progress: bool = True):
   JSON) with the key they were made for: the checkpoint's path, env steps
   and policy digest, the episodes and the seed. A cell whose key still
   matches is skipped when the grid runs again, so an interrupted grid
-  resumes; any other is run again.
+  resumes; any other, or one with failed episodes, is run again. Cells
+  run one after another on `executor` (default: this machine's pool of
+  the grid's workers), each written as it finishes.
   """
   cells = grid_cells(spec)
   episodes = _grid_int(spec, "episodes", 50)
@@ -818,7 +831,7 @@ def run_grid(spec: dict, out_dir: pathlib.Path, progress: bool = True):
   for _, cell in cells:  # every cell's numbers, before the first runs
     env_config(sources[cell["task"]][1], _cell_scenario(cell))
   table_rows = []
-  for cell_id, cell in cells:
+  for k, (cell_id, cell) in enumerate(cells, 1):
     source, _, identity = sources[cell["task"]]
     seed = cell.get("seed", 0) * 100000
     key = {**identity, "episodes": episodes, "seed": seed, "cell": cell}
@@ -827,9 +840,14 @@ def run_grid(spec: dict, out_dir: pathlib.Path, progress: bool = True):
     if report is None:
       sc = _cell_scenario(cell)
       rows, meta = run_episodes(source, sc, episodes, workers, seed,
-                                progress=progress)
+                                progress=progress, executor=executor,
+                                label=f"cell {k}/{len(cells)}")
       report = {**summarize(rows, sc, meta), "rows": rows, "cell_key": key}
       _write_atomic(path, to_json(report))
+      if report.get("failed_episodes"):
+        print(f"{cell_id}: {report['failed_episodes']} episodes failed"
+              " (their worker died on every try); the next run of the grid"
+              " runs the cell again", file=sys.stderr)
     table_rows.append(_table_row(cell, report))
   write_csv(out_dir / "table.csv", table_rows)
   return table_rows
@@ -863,7 +881,9 @@ def _grid_main(args) -> int:
   if not isinstance(spec, dict):
     raise EvalError(f"grid {args.grid}: give a JSON object (see --help)")
   out_dir = args.grid_dir or args.grid.with_suffix("")
-  rows = run_grid(spec, out_dir, progress=not args.no_progress)
+  with executor_lib.from_args(args, _grid_int(spec, "workers", 1)) as ex:
+    rows = run_grid(spec, out_dir, progress=not args.no_progress,
+                    executor=ex)
   keys = list(rows[0])
   print(" | ".join(keys))
   for r in rows:
@@ -902,6 +922,7 @@ def _parser() -> argparse.ArgumentParser:
                  help="episodes to run (seeds SEED .. SEED + N - 1)")
   p.add_argument("--workers", type=int, default=1,
                  help="worker processes, one CPU core each")
+  executor_lib.add_flags(p)
   p.add_argument("--seed", type=int, default=0, help="seed of episode 0")
   p.add_argument("--out", type=pathlib.Path,
                  help="write the report here (strict JSON)")
@@ -986,8 +1007,10 @@ def main(argv=None) -> int:
   if args.print_config:
     print(json.dumps(cfg.to_dict(), indent=1))
     return 0
-  rows, meta = run_episodes(path, scenario, args.episodes, args.workers,
-                            args.seed, progress=not args.no_progress)
+  with executor_lib.from_args(args, args.workers) as ex:
+    rows, meta = run_episodes(path, scenario, args.episodes, args.workers,
+                              args.seed, progress=not args.no_progress,
+                              executor=ex)
   report = summarize(rows, scenario, meta)
   if args.mjx_episodes:
     report.update(mjx_gaps(path, scenario, rows[:args.mjx_episodes]))
@@ -1020,10 +1043,15 @@ def run(argv=None) -> int:
 
   try:
     return main(argv)
-  except (EvalError, checkpoint.CheckpointError, stairs.StairError,
-          scene.ModelError, navigation.NavigationError) as e:
+  except (EvalError, executor_lib.ExecutorError, checkpoint.CheckpointError,
+          stairs.StairError, scene.ModelError,
+          navigation.NavigationError) as e:
     print(f"error: {e}", file=sys.stderr)
     return 2
+  except KeyboardInterrupt:
+    print("interrupted: a grid keeps its finished cells (run it again to"
+          " resume); nothing else was written", file=sys.stderr)
+    return 130
 
 
 if __name__ == "__main__":

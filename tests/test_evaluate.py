@@ -153,8 +153,9 @@ def counted(monkeypatch, reports):
   calls = []
   rows, meta = reports["flat"]
 
-  def run_episodes(path, scenario, episodes, workers, seed, progress=True):
-    del path, workers, progress
+  def run_episodes(path, scenario, episodes, workers, seed, progress=True,
+                   executor=None, label=None):
+    del path, workers, progress, executor, label
     calls.append((scenario.riser, episodes))
     return [{**r, "seed": seed + i} for i, r in enumerate(rows[:episodes])], meta
 
@@ -256,11 +257,13 @@ def test_two_workers_on_a_bad_staircase_fail_fast(zero_policy):
 
 def test_a_failing_worker_process_raises_instead_of_respawning(
     zero_policy, monkeypatch):
-  monkeypatch.setattr(evaluate, "_WORKER", None)
+  from quadchair import executor  # pylint: disable=import-outside-toplevel
+
+  monkeypatch.setattr(executor, "_STATE", None)
   scenario = evaluate.Scenario("ascent", tread=0.01)
-  evaluate._init_worker(str(zero_policy), scenario)  # pylint: disable=protected-access
+  executor._init_process(evaluate.episode_job(zero_policy, scenario))  # pylint: disable=protected-access
   with pytest.raises(Exception, match="shorter than a toe"):
-    evaluate._run_seed(0)  # pylint: disable=protected-access
+    executor._run_in_process(0)  # pylint: disable=protected-access
 
 
 @pytest.mark.parametrize(
