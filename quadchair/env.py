@@ -833,8 +833,9 @@ class StairEnv:
       m[f"episode/{k}"] = jp.zeros(())
     for k in ("level", "riser", "distance", "mass"):
       m[f"curriculum/{k}"] = jp.zeros(())
-    m.update({k: jp.zeros(()) for k in self._population_metrics(
-        self.initial_table_info())})
+    fresh = {"level": jp.zeros((), jp.int32),
+             "cur_table": curriculum.empty_table(self._config.curriculum)}
+    m.update({k: jp.zeros(()) for k in self._population_metrics(fresh)})
     m["seat/pitch"] = jp.zeros(())
     m["seat/roll"] = jp.zeros(())
     return m
@@ -868,11 +869,6 @@ class StairEnv:
     m["seat/roll"] = out["seat_roll"]
     return m
 
-
-  def initial_table_info(self) -> dict[str, Any]:
-    """The info keys `_population_metrics` reads, at a fresh start."""
-    return {"level": jp.zeros((), jp.int32),
-            "cur_table": curriculum.empty_table(self._config.curriculum)}
 
   def _population_metrics(self, info) -> dict[str, jax.Array]:
     """What a reader needs to see the curriculum work (a mean level
