@@ -209,21 +209,31 @@ def _stat(r: dict, key: str, fmt="{:.2f}") -> str:
   return fmt.format(v["mean"]) if isinstance(v, dict) else "-"
 
 
+def _rate(r: dict, key: str) -> str:
+  v = r.get(key)
+  return f"{v:.3f}" if isinstance(v, float) else "-"
+
+
 def _row(label, r: dict) -> str:
   return (f"| {label} | {r['episodes']} | {_ci(r)} | {r['falls']} |"
-          f" {r['timeouts']} | {_stat(r, 'time_to_goal_s', '{:.1f}')} |"
+          f" {r['timeouts']} | {_rate(r, 'reached_rate')} |"
+          f" {_stat(r, 'peak_speed_last_metre')} |"
+          f" {_stat(r, 'time_to_stop_s', '{:.1f}')} |"
+          f" {_stat(r, 'time_to_goal_s', '{:.1f}')} |"
           f" {_stat(r, 'distance_made_good_m')} |"
           f" {_stat(r, 'seat_pitch_peak_deg', '{:.1f}')} |"
           f" {_stat(r, 'seat_pitch_from_set_flight_peak_deg', '{:.1f}')} |"
           f" {_stat(r, 'seat_aw_z')} | {_stat(r, 'seat_av')} |")
 
 
-HEADER = ("| scenario | episodes | success (95 % CI) | falls | time-outs |"
-          " time to goal s | distance made good m | seat pitch peak deg |"
+HEADER = ("| scenario | episodes | success: stopped in the goal (95 % CI) |"
+          " falls | time-outs | reached the goal | peak speed in the last"
+          " metre m/s | time to stop s | time to goal s | distance made"
+          " good m | seat pitch peak deg |"
           " seat pitch from set posture on the flight, peak deg |"
           " seat a_w z m/s^2 |"
           " seat a_v m/s^2 |\n| --- | --- | --- | --- | --- | --- | --- |"
-          " --- | --- | --- | --- |")
+          " --- | --- | --- | --- | --- | --- | --- |")
 
 
 # Issue 18's targets for the passenger.
@@ -263,6 +273,25 @@ def _started_from(meta: dict) -> dict | None:
 
 def _steps(n) -> str:
   return f"{n:,}" if n is not None else "an unrecorded number of"
+
+
+class ShipError(ValueError):
+  """Bad ship input; the message says what to fix."""
+
+
+def check_targets(runs, force: bool) -> None:
+  """One-line errors before any work: a TASK=WORKDIR that is not one, or
+  a shipped policy that would be replaced without --force."""
+  for item in runs:
+    task, eq, workdir = item.partition("=")
+    if not eq or task not in TASKS:
+      raise ShipError(f"--run {item!r}: give TASK=WORKDIR with TASK one of"
+                      f" {', '.join(TASKS)}")
+    checkpoint.load_policy(workdir)  # CheckpointError: one line
+    shipped = ROOT / "models" / "policies" / task
+    if (shipped / "meta.json").exists() and not force:
+      raise ShipError(f"{shipped.relative_to(ROOT)} holds a shipped policy:"
+                      " pass --force to replace it (its card goes too)")
 
 
 def ship(task, workdir, args, executor=None) -> str:
@@ -360,22 +389,30 @@ def main():
   p.add_argument("--curve", action="append", default=[],
                  help="LABEL=WORKDIR: another run's training curve for"
                  " results.md (e.g. an earlier GPU run)")
+  p.add_argument("--force", action="store_true",
+                 help="replace the shipped policy (and card) of each task")
   executor_lib.add_flags(p)
   args = p.parse_args()
   args.eval_override = tuple(args.eval_override)
-  cards = []
   try:
+    check_targets(args.run, args.force)
     with executor_lib.from_args(args, args.workers) as ex:
       for item in args.run:
         task, workdir = item.split("=", 1)
-        cards.append(ship(task, pathlib.Path(workdir), args, ex))
-  except executor_lib.ExecutorError as e:
+        ship(task, pathlib.Path(workdir), args, ex)
+  except (ShipError, checkpoint.CheckpointError,
+          executor_lib.ExecutorError) as e:
     print(f"error: {e}", file=sys.stderr)
     sys.exit(2)
+  # Every shipped task's card, whichever this run replaced.
+  cards = [(ROOT / "models" / "policies" / t / "README.md").read_text()
+           for t in TASKS
+           if (ROOT / "models" / "policies" / t / "README.md").is_file()]
   cmd = " ".join(["python experiments/ship.py"] + sys.argv[1:])
   text = ("# Results\n\nWritten by\n\n    " + cmd + "\n\nfrom the"
           " evaluator's reports (models/policies/*/eval.json). Each"
-          " section is the shipped policy's model card.\n\n"
+          " section is a shipped policy's model card (a task this command"
+          " did not ship keeps the card it was shipped with).\n\n"
           + "\n".join(c.replace("# ", "## ", 1) for c in cards))
   for item in args.curve:  # kept as experiments/curves/LABEL.jsonl
     label, workdir = item.split("=", 1)

@@ -38,6 +38,7 @@ from quadchair import compat  # pylint: disable=wrong-import-position
 
 compat.import_mjx_quietly()
 
+from quadchair import checkpoint  # pylint: disable=wrong-import-position
 from quadchair import evaluate  # pylint: disable=wrong-import-position
 from quadchair import executor as executor_lib  # pylint: disable=wrong-import-position
 from quadchair import trip  # pylint: disable=wrong-import-position
@@ -85,7 +86,7 @@ def run_task(task: str, args, executor) -> tuple[list, list]:
   try) of `task`'s trips: kept reports reused, the rest run on
   `executor`."""
   policy_dir = args.policies / task
-  overrides = card_overrides(policy_dir)
+  overrides = checkpoint.card_settings(policy_dir)
   stamp = json.dumps([_stamp(policy_dir), args.riser,
                       list(args.start_noise), args.settle_s, overrides])
   reports, todo = {}, []
@@ -112,17 +113,6 @@ def run_task(task: str, args, executor) -> tuple[list, list]:
   return [reports[s] for s in sorted(reports)], sorted(lost)
 
 
-def card_overrides(policy_dir: pathlib.Path) -> tuple:
-  """The env settings the policy's card was evaluated with beyond its
-  trained config (eval.json's `eval_override`, experiments/ship.py), so
-  the trip runs the system the card describes."""
-  card = policy_dir / "eval.json"
-  if not card.is_file():
-    return ()
-  return tuple(tuple(kv) for kv in
-               json.loads(card.read_text()).get("eval_override", []))
-
-
 def _stamp(policy_dir: pathlib.Path) -> str:
   """The export's identity: its meta.json's env steps and array digests."""
   meta = json.loads((policy_dir / "meta.json").read_text())
@@ -131,7 +121,11 @@ def _stamp(policy_dir: pathlib.Path) -> str:
 
 
 def failure_kind(report: dict) -> str:
-  """The phase a failed trip ended in and the first words of why."""
+  """The phase a failed trip ended in and the first words of why; the
+  supervisor's rule where one stopped the trip."""
+  acted = (report.get("supervisor") or {}).get("acted")
+  if acted:
+    return f"{acted['phase']}: supervisor, {acted['rule']}"
   reason = report["failure"] or ""
   phase = report["phases_run"][-1] if report["phases_run"] else "?"
   return f"{phase}: {' '.join(reason.split()[:6])}"

@@ -361,3 +361,29 @@ def load_policy(path) -> tuple[Any, Any, dict]:
   _verify(_flat(out.policy), meta.get("sha256", {}).get("policy"),
           f"policy of {ckpt_root / str(step)}")
   return networks, tuple(out.policy), meta
+
+
+CARD = "eval.json"  # an export's model-card report (experiments/ship.py)
+
+
+def card_settings(path) -> tuple:
+  """The env settings an exported policy's card was evaluated with beyond
+  its trained config (eval.json's `eval_override`: what the policy does not
+  command, such as the chair's controllers), as (dotted key under env, raw
+  value) pairs; () for a checkpoint or an export without a card."""
+  card = pathlib.Path(path) / CARD
+  if not card.is_file():
+    return ()
+  try:
+    pairs = json.loads(card.read_text()).get("eval_override", [])
+    return tuple((str(k), str(v)) for k, v in pairs)
+  except (OSError, ValueError, AttributeError, TypeError):
+    raise CheckpointError(
+        f"{card} is not a model card's JSON with an eval_override list of"
+        " [key, value] pairs: ship the policy again or delete the file"
+    ) from None
+
+
+def describe_settings(pairs) -> str:
+  """`key=value, ...` of card settings, for the line that says so."""
+  return ", ".join(f"{k}={v}" for k, v in pairs)

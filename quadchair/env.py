@@ -34,6 +34,7 @@ import ml_collections
 import mujoco
 import numpy as np
 
+from quadchair import arrival
 from quadchair import chair
 from quadchair import comfort
 from quadchair import constants
@@ -104,6 +105,7 @@ def default_config(task: str = "ascent") -> ml_collections.ConfigDict:
   c.termination = ml_collections.ConfigDict()
   c.termination.max_tilt_deg = 45.0  # trunk tilt that counts as a fall
   c.termination.touch = True  # trunk/chair/passenger touching = a fall
+  c.arrival = arrival.default_config()  # what success means; see arrival
   c.start = ml_collections.ConfigDict()
   c.start.xy_noise = 0.15  # m, uniform +- around the nominal start
   c.start.yaw_noise_deg = 10.0  # uniform +-
@@ -142,6 +144,7 @@ def check_config(c) -> None:
         f" {1 / comfort.STREAM_MIN_RATE_HZ:g} s; set the scale to 0"
     )
   curriculum.check(c.curriculum)
+  arrival.check(c.arrival, c.episode_length_s)
   chair.check(c.chair)
   gait.GaitParams.from_config(c.gait)
 
@@ -415,6 +418,7 @@ class StairEnv:
         "seat_hist": jp.stack([out["seat_pos"], info["seat_hist"][0]]),
         "seat_wk": out["seat_wk"],
         "goal_distance": out["goal_distance"],
+        "held": out["held"],
         "episode_return": info["episode_return"] + out["reward"],
         "seat_max": jp.maximum(info["seat_max"], seat_abs),
         "truncation": out["timeout"].astype(jp.float32),
@@ -445,8 +449,11 @@ class StairEnv:
     if c.residual_filter_s > 0:
       alpha = 1.0 - math.exp(-c.tg_dt / c.residual_filter_s)
       residuals = info["residuals"] + alpha * (residuals - info["residuals"])
-    targets = jp.asarray(self._stance, jp.float32) + ramp * gs.tg_offset + (
-        residuals
+    # The TG ramps up at the start; TG and residuals fade out at the goal
+    # (arrival), to the stance; the fade never comes back in an episode.
+    fade = jp.minimum(info["fade"], self.arrival_fade(info, pos[:2]))
+    targets = jp.asarray(self._stance, jp.float32) + fade * (
+        ramp * gs.tg_offset + residuals
     )
     q, _ = kinematics.inverse(targets, self.geometry)
     pitch, _ = sensors.pitch_roll(rot)
@@ -491,9 +498,16 @@ class StairEnv:
         "targets": targets,
         "frequency": gs.frequency,
         "twist": twist,
+        "fade": fade,
         "pitch_filtered": pitch_f,
     })
     return ctrl, updates
+
+  def arrival_fade(self, info, xy):
+    """The TG amplitude scale at plan point `xy` (arrival.fade)."""
+    d = arrival.centre_distance(self.goal_distance(info, xy), xy,
+                                info["goal_center"], info["goal_half"])
+    return arrival.fade(self._config.arrival, d)
 
   def observe(self, info, readings: sensors.Readings):
     """Policy ("state") and critic ("privileged_state") observations."""
@@ -519,7 +533,7 @@ class StairEnv:
         readings.joint_vel * 0.1,
         info["frequency"] - self._gait.frequency,
         gait.phase_features(info["phase"]),
-        twist,
+        twist * info["fade"],  # the navigation's command, fading at the goal
     ])
     goal_rel = info["goal_center"] - readings.pos[:2]
     goal_body = jp.array([
@@ -606,7 +620,9 @@ class StairEnv:
     lo, hi = info["goal_center"] - info["goal_half"], (
         info["goal_center"] + info["goal_half"]
     )
-    reached = jp.all((xy >= lo) & (xy <= hi))
+    in_goal = jp.all((xy >= lo) & (xy <= hi))
+    speed = jp.linalg.norm(readings.lin_vel)
+    held = arrival.update_hold(c.arrival, info["held"], in_goal, speed)
     fell = tilt > math.radians(c.termination.max_tilt_deg)
     touched = self.touching(info["riser"], data.geom_xpos, data.geom_xmat)
     if c.termination.touch:
@@ -617,13 +633,13 @@ class StairEnv:
     )
     diverged = ~jp.asarray(finite)
     fell = fell | out_of_bounds | diverged | fell_during
-    success = reached & ~fell
+    success = arrival.arrived(c.arrival, held, in_goal, c.ctrl_dt) & ~fell
     timeout = (info["step"] >= self._episode_steps) & ~success & ~fell
     done = success | fell | timeout
 
     paper = rewards.paper_terms(
         c.reward, readings.lin_vel, ang_vel_world, nav, heading_error,
-        success, fell
+        success, fell, speed_scale=info["fade"]
     )
     goal_distance = self.goal_distance(info, xy)
     seat_pitch, seat_roll = sensors.pitch_roll(readings.seat_rot)
@@ -660,6 +676,9 @@ class StairEnv:
         "terms": terms,
         "done": done,
         "success": success,
+        "in_goal": in_goal,
+        "held": held,
+        "speed": speed,
         "fell": fell,
         "touched": touched,
         "diverged": diverged,
@@ -788,6 +807,9 @@ class StairEnv:
         "targets": targets,
         "frequency": jp.full((4,), self._gait.frequency),
         "twist": jp.array([self._travel_sign, 0.0]),
+        # The TG's arrival fade: the least `arrival_fade` seen so far.
+        "fade": jp.ones(()),
+        "held": jp.zeros((), jp.int32),  # decisions stood in the goal
         "pitch_filtered": pitch,
         # The seat's height and low-passed vertical velocity (m, m/s) for
         # the suspension's skyhook (`control` updates them where it is on);

@@ -16,7 +16,12 @@ number of workers and of where they run (`--executor`: this machine's
 process pool, or Ray actors; see quadchair.executor). The task is the
 checkpoint's unless --task says otherwise; the scene is the
 full-difficulty task unless overridden: riser = the curriculum's maximum,
-goal 7 m, the heaviest passenger.
+goal 7 m, the heaviest passenger. An exported policy is run with its model
+card's env settings (its eval.json's `eval_override`, such as the chair's
+controllers), as the card was made, and a line says so; --no-card-settings
+leaves them out, and --config.env.KEY=VALUE overrides win over them.
+Success means arrival (quadchair.arrival): standing in the goal region
+below env.arrival.stop_speed for env.arrival.hold_s.
 
 A grid (`--grid cells.json`, see `run_grid`) runs many such cells as one
 resumable job and writes one table.
@@ -54,6 +59,9 @@ SLIDES = dict(zip("xyz", (*suspension.HORIZONTAL, suspension.JOINT)))
 STROKE_KEYS = tuple(f"seat_stroke_{a}_peak" for a in SLIDES) + (
     "seat_on_stops_s",)
 ON_STOP = 0.98  # of the stroke: a slide this far out is on its end stop
+# Row entries of `arrival_stats` summarised over episodes.
+ARRIVAL_KEYS = ("peak_speed_last_metre", "peak_speed_flight",
+                "time_to_stop_s")
 
 
 class EvalError(ValueError):
@@ -254,7 +262,7 @@ class Worker:
     slips, slipping, touched = 0, np.zeros(4, bool), False
     prev_toe = np.asarray(sim.last_readings.toe_pos)
     levels = self._levels()
-    on_flight = []
+    on_flight, speeds, approach, in_goal = [], [], [], []
     steps, out, info = 0, None, sim.info
     t0 = time.monotonic()
 
@@ -280,6 +288,9 @@ class Worker:
       slips += int(np.sum(now & ~slipping))
       slipping, prev_toe = now, np.asarray(r.toe_pos)
       on_flight.append(self._on_flight(r.toe_pos, levels))
+      speeds.append(float(out["speed"]))
+      approach.append(float(out["goal_distance"]))
+      in_goal.append(bool(out["in_goal"]))
       touched |= bool(out["touched"])
       if renderer is not None and steps % 2 == 0:
         frames.append(renderer.frame(d, arrows=self._arrows(info)))
@@ -307,6 +318,9 @@ class Worker:
         "trunk_contact": touched,
         "time_s": t_end,
         "time_to_goal_s": t_end if success else math.nan,
+        **arrival_stats(np.array(speeds), np.array(approach),
+                        np.array(in_goal, bool), np.array(on_flight, bool),
+                        success, dt),
         "distance_made_good_m": goal_d0 - float(out["goal_distance"]),
         "displacement_m": float(np.linalg.norm(d.qpos[:2] - start)),
         **{f"seat_{k}": v for k, v in comfort.tilt(seat_r, seat_p).items()},
@@ -400,6 +414,27 @@ class Worker:
     return [(pos, 0.6 * np.array([nav[0], nav[1], 0.0]), (0.1, 0.8, 0.1, 1))]
 
 
+def arrival_stats(speed, approach, in_goal, on_flight, success: bool,
+                  dt: float) -> dict:
+  """How an episode arrived (quadchair.arrival), from per-decision trunk
+  speed (m/s), geodesic distance to the goal region (m), in-goal and
+  on-flight flags: whether it reached the goal region and stopped there
+  (= success), its peak speed in the last metre before first reaching the
+  region and on the flight (NaN where it was never there), and the time
+  from first reaching the region to success (NaN without success)."""
+  first = int(np.argmax(in_goal)) if in_goal.any() else len(speed)
+  last_metre = speed[:first][approach[:first] <= 1.0]
+  peak = lambda v: float(v.max()) if len(v) else math.nan
+  return {
+      "reached": bool(in_goal.any()),
+      "stopped": bool(success),
+      "peak_speed_last_metre": peak(last_metre),
+      "peak_speed_flight": peak(speed[on_flight]),
+      "time_to_stop_s": ((len(speed) - first) * dt if success
+                         else math.nan),
+  }
+
+
 def episode_job(path, scenario: Scenario) -> executor_lib.Job:
   """Episodes of `scenario` with the policy at `path`, item = seed: one
   Worker per worker process, the policy shipped to Ray nodes."""
@@ -474,6 +509,11 @@ def summarize(rows, scenario: Scenario, meta: dict) -> dict:
       "timeouts": sum(r["timeout"] for r in rows),
       "trunk_contacts": sum(r["trunk_contact"] for r in rows),
       "time_to_goal_s": stat("time_to_goal_s"),
+      "reached_rate": (sum(r["reached"] for r in rows) / n if n
+                       else math.nan),
+      "stopped_rate": (sum(r["stopped"] for r in rows) / n if n
+                       else math.nan),
+      **{k: stat(k) for k in ARRIVAL_KEYS},
       "distance_made_good_m": stat("distance_made_good_m"),
       "seat_pitch_peak_deg": stat("seat_pitch_peak_deg"),
       "seat_pitch_rms_deg": stat("seat_pitch_rms_deg"),
@@ -512,6 +552,11 @@ def table(report: dict) -> str:
       f"falls / timeouts    {report['falls']} / {report['timeouts']}"
       f" ({report.get('diverged', 0)} of the falls: physics diverged)",
       f"time to goal (s)    {m('time_to_goal_s')}",
+      f"arrival             reached {report['reached_rate']:.3f}, stopped"
+      f" {report['stopped_rate']:.3f}; time to stop {m('time_to_stop_s')} s",
+      f"  peak speed        last metre {m('peak_speed_last_metre')}, on the"
+      f" flight {m('peak_speed_flight')} m/s (mean of the episodes'"
+      " peaks)",
       f"distance made good  {m('distance_made_good_m')} m",
       f"seat pitch peak/rms {m('seat_pitch_peak_deg', '{:.1f}')} /"
       f" {m('seat_pitch_rms_deg', '{:.1f}')} deg",
@@ -779,17 +824,33 @@ def _grid_sources(spec: dict, cells) -> dict:
           f" PATH or {{\"{task}\": PATH, ...}}"
       )
     _, params, meta = checkpoint.load_policy(source)
-    out[task] = (source, meta, {
+    card = card_settings(source) if spec.get("card_settings", True) else ()
+    out[task] = (source, meta, card, {
         "checkpoint": str(pathlib.Path(source).absolute()),
         "env_steps": meta.get("env_steps"),
         "policy_sha256": checkpoint.fingerprint(params),
+        "card_settings": [list(kv) for kv in card],
     })
   return out
 
 
-def _cell_scenario(cell: dict) -> Scenario:
+def card_settings(path, quiet: bool = False) -> tuple:
+  """The policy's model-card env settings (checkpoint.card_settings), and
+  a line on stderr that says they are applied."""
+  from quadchair import checkpoint  # pylint: disable=import-outside-toplevel
+
+  card = checkpoint.card_settings(path)
+  if card and not quiet:
+    print(f"{path}: applying its model card's env settings"
+          f" ({checkpoint.describe_settings(card)}); --no-card-settings"
+          " leaves them out", file=sys.stderr)
+  return card
+
+
+def _cell_scenario(cell: dict, extra: tuple = ()) -> Scenario:
   return Scenario(cell["task"], cell.get("riser"), cell.get("tread"),
-                  cell.get("steps"), cell.get("width"), cell.get("mass"))
+                  cell.get("steps"), cell.get("width"), cell.get("mass"),
+                  extra=extra)
 
 
 def _finished_cell(path: pathlib.Path, key: dict):
@@ -816,7 +877,8 @@ def run_grid(spec: dict, out_dir: pathlib.Path, progress: bool = True,
   spec = {"checkpoint": {"ascent": PATH, "descent": PATH} or PATH,
           "episodes": N, "workers": W, "axes": {"task": [...], "riser": [...],
           "mass": [...], "seed": [...]}}; a cell's episodes use seeds
-  seed * 100000 + i. Finished cells are kept in out_dir/cells/ (strict
+  seed * 100000 + i. An exported policy's model-card env settings apply
+  to its cells unless the spec says "card_settings": false. Finished cells are kept in out_dir/cells/ (strict
   JSON) with the key they were made for: the checkpoint's path, env steps
   and policy digest, the episodes and the seed. A cell whose key still
   matches is skipped when the grid runs again, so an interrupted grid
@@ -829,16 +891,17 @@ def run_grid(spec: dict, out_dir: pathlib.Path, progress: bool = True,
   workers = _grid_int(spec, "workers", 1)
   sources = _grid_sources(spec, cells)
   for _, cell in cells:  # every cell's numbers, before the first runs
-    env_config(sources[cell["task"]][1], _cell_scenario(cell))
+    _, meta, card, _ = sources[cell["task"]]
+    env_config(meta, _cell_scenario(cell, card))
   table_rows = []
   for k, (cell_id, cell) in enumerate(cells, 1):
-    source, _, identity = sources[cell["task"]]
+    source, _, card, identity = sources[cell["task"]]
     seed = cell.get("seed", 0) * 100000
     key = {**identity, "episodes": episodes, "seed": seed, "cell": cell}
     path = out_dir / "cells" / f"{cell_id}.json"
     report = _finished_cell(path, key) if path.is_file() else None
     if report is None:
-      sc = _cell_scenario(cell)
+      sc = _cell_scenario(cell, card)
       rows, meta = run_episodes(source, sc, episodes, workers, seed,
                                 progress=progress, executor=executor,
                                 label=f"cell {k}/{len(cells)}")
@@ -953,6 +1016,11 @@ def _parser() -> argparse.ArgumentParser:
                  help="also run the first N episodes in MJX (full model"
                  " and training variant); report if their success differs"
                  " from C MuJoCo's beyond sampling error")
+  p.add_argument("--no-card-settings", action="store_true",
+                 help="leave out the env settings of the policy's model"
+                 " card (an export's eval.json `eval_override`), which are"
+                 " applied by default; --config.env.* overrides win either"
+                 " way")
   p.add_argument("--no-progress", action="store_true",
                  help="no progress bar")
   p.add_argument("--print-config", action="store_true",
@@ -1002,7 +1070,8 @@ def main(argv=None) -> int:
   meta = checkpoint.load_policy(path)[2]  # fail fast, in one line
   if args.task is None:
     args.task = meta["config"]["env"]["task"]
-  scenario = _scenario(args, extra)
+  card = () if args.no_card_settings else card_settings(path)
+  scenario = _scenario(args, card + extra)
   cfg = env_config(meta, scenario)  # validates overrides before workers start
   if args.print_config:
     print(json.dumps(cfg.to_dict(), indent=1))

@@ -98,7 +98,17 @@ def tracking(x, threshold, coef):
   return jp.where(x >= threshold, 1.0, jp.exp(-coef * (x - threshold) ** 2))
 
 
-def paper_terms(c, lin_vel, ang_vel, nav_dir, heading_error, reached, fell):
+def arrival_speed(v, target, coef, scale):
+  """`tracking(v, target, coef)`, and where the arrival fade `scale` < 1
+  also a penalty on speed above the faded target: exp(-coef (1 - scale)
+  (v - target)^2), which is 1 at scale 1 (the paper's term) and asks the
+  chair to stand at scale 0."""
+  over = jp.exp(-coef * (1.0 - scale) * (v - target) ** 2)
+  return jp.where(v > target, over, tracking(v, target, coef))
+
+
+def paper_terms(c, lin_vel, ang_vel, nav_dir, heading_error, reached, fell,
+                speed_scale=1.0):
   """The paper's five terms (unscaled, dense terms per 0.1 s decision).
 
   Args:
@@ -108,6 +118,9 @@ def paper_terms(c, lin_vel, ang_vel, nav_dir, heading_error, reached, fell):
     nav_dir: (2,) unit navigation direction, world xy.
     heading_error: rad from the travel axis to the navigation direction.
     reached, fell: bool, goal reached / fell this step.
+    speed_scale: the arrival fade in [0, 1] (`quadchair.arrival`): r_lv's
+      speed threshold fades with the TG near the goal, and speed above it is
+      penalised there (1 everywhere else: the paper's term).
   """
   v_xy = lin_vel[:2]
   v_pr = jp.dot(v_xy, nav_dir)
@@ -118,7 +131,8 @@ def paper_terms(c, lin_vel, ang_vel, nav_dir, heading_error, reached, fell):
   w_pr = ang_vel[2] * w_target
   return {
       "goal": jp.where(reached, c.goal, 0.0),
-      "lin_vel": tracking(v_pr, c.velocity_threshold, c.lin_vel_coef),
+      "lin_vel": arrival_speed(v_pr, c.velocity_threshold * speed_scale,
+                               c.lin_vel_coef, speed_scale),
       "ang_vel": tracking(w_pr, c.velocity_threshold, c.ang_vel_coef),
       "base_motion": jp.exp(-c.base_motion_coef * v0**2)
       + jp.exp(-c.base_motion_coef * jp.sum(ang_vel[:2] ** 2)),

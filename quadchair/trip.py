@@ -3,9 +3,12 @@
   python -m quadchair.trip --task ascent --policy models/policies/ascent \\
       --out runs/trip_ascent [--seed 0] [--mass 57] [--riser 0.12] \\
       [--climb-goal-index I] [--fps 10] [--no-video] [--set KEY=VALUE ...]
+      [--no-card-settings]
 
 writes OUT/report.json and OUT/trip.mp4; exits 0 when the trip reached its
-goal, 1 when it did not, 2 on bad input.
+goal, 1 when it did not, 2 on bad input. An exported policy runs with its
+model card's env settings (eval.json's `eval_override`), as the evaluator
+does; --set wins over them, --no-card-settings leaves them out.
 
 Scene (`trip_spec`): a corridor, the paper's straight staircase, its landing
 and a second corridor on the landing; the env's StairSpec with a longer
@@ -27,11 +30,19 @@ Phases, in order (`PHASES`), each a public method of `Trip`:
               the report says which it used (events.stop_source).
   to_walk     wheeled posture -> walking stance (wheeled.wheel_to_walk).
   climb       the stair policy in the env's own control loop until the env's
-              goal (success) or a fall or its time limit. The loop is
+              goal (success: standing in the goal region, quadchair.arrival)
+              or a fall or its time limit. The loop is
               `cpu_sim.CpuSim.step`'s, written out here (`Climber`) so every
               physics step is recorded and the episode starts from the
               robot's actual state instead of a reset.
   settle      the TG amplitude ramps to zero, the feet come to the stance.
+
+A safety supervisor (quadchair.supervisor) watches the trip: no
+transformation with the toes on different stair levels, and after each
+decision of the climb the trunk's and seat's attitude against bounds from
+ISO 7176 and the paper; a rule that acts stops the gait (the legs hold)
+and ends the trip, and report.json's `supervisor` says which rule, what it
+measured and the bound.
   to_wheel    walking stance -> wheeled posture (wheeled.walk_to_wheel).
   drive_goal  on wheels to the trip goal, braking to a stop inside it.
 
@@ -70,6 +81,7 @@ import dataclasses  # pylint: disable=wrong-import-position
 import json  # pylint: disable=wrong-import-position
 import math  # pylint: disable=wrong-import-position
 import pathlib  # pylint: disable=wrong-import-position
+import sys  # pylint: disable=wrong-import-position
 from typing import Callable  # pylint: disable=wrong-import-position
 
 import jax  # pylint: disable=wrong-import-position
@@ -89,6 +101,8 @@ from quadchair import gait  # pylint: disable=wrong-import-position
 from quadchair import kinematics  # pylint: disable=wrong-import-position
 from quadchair import scene  # pylint: disable=wrong-import-position
 from quadchair import stairs  # pylint: disable=wrong-import-position
+from quadchair import sensors  # pylint: disable=wrong-import-position
+from quadchair import supervisor  # pylint: disable=wrong-import-position
 from quadchair import suspension  # pylint: disable=wrong-import-position
 from quadchair import wheeled  # pylint: disable=wrong-import-position
 
@@ -119,6 +133,7 @@ MAP_MARGIN = 0.2  # m, map fallback begins this before the braking point
 # it over (experiments/trips.md).
 SETTLE_S = 2.0
 REST_S = 0.5  # s of stillness after each transition
+STOP_HOLD_S = 1.0  # s the legs hold their targets after a supervisor stop
 STILL_SPEED = 0.05  # m/s, trunk speed below which the robot is at rest
 STILL_S = 0.5  # s, at rest this long without a break counts as still
 STILL_MAX_S = 6.0  # s, longest wait for rest after the climb
@@ -535,10 +550,10 @@ class Climber:
     return self._ctl.observe(self.info, readings)
 
   def step(self, rec: Recorder, action):
-    """One policy decision; returns (obs, outcome)."""
-    obs, out, self.info, _ = self._ctl.decide(self.info, rec.model, rec.data,
-                                              action, rec.step)
-    return obs, out
+    """One policy decision; returns (obs, outcome, readings)."""
+    obs, out, self.info, readings = self._ctl.decide(
+        self.info, rec.model, rec.data, action, rec.step)
+    return obs, out, readings
 
 
 # ---------------------------------------------------------------------------
@@ -763,7 +778,8 @@ class Settler:
     self._n_sub = int(round(c.tg_dt / c.sim_dt))
 
   def ramp_down(self, info, seconds: float) -> np.ndarray:
-    """The TG from the climb's last state, its amplitude fading to zero;
+    """The TG from the climb's last state, its amplitude fading from the
+    env's arrival fade (near 0 once the chair stands in the goal) to zero;
     returns the last leg targets (the stance's)."""
     env, d, c = self.env, self.data, self.env.config
     gp = gait.GaitParams.from_config(c.gait)
@@ -772,7 +788,8 @@ class Settler:
     residuals = np.asarray(info["residuals"])
     twist = np.asarray(info["twist"])
     chair_now = d.ctrl[self.ids.chair_act].copy()
-    fade = wheeled.Ramp(np.ones(1), np.zeros(1), seconds)
+    fade = wheeled.Ramp(np.full(1, float(info["fade"])), np.zeros(1),
+                        seconds)
     legs = None
     for k in range(int(round(seconds / c.tg_dt))):
       phase = np.asarray(gait.advance_phase(phase, freq, c.tg_dt))
@@ -860,6 +877,7 @@ class Trip:
     self.wheels = Wheels(self.model, self.data, self.ids, self.geom,
                          self.rec, self.step, self.course.travel)
     self.events = {}
+    self.verdict = None  # the supervisor rule that ended the trip, if any
     self.transitions = {}
     self._climber = None
     self._walk_feet = None  # toes (trunk frame) when the climb has settled
@@ -961,6 +979,7 @@ class Trip:
 
   def to_walk(self):
     """to_walk: wheeled posture -> the env's walking stance."""
+    self._may_transform("to_walk")
     self.rec.begin("to_walk")
     com = self.com_x()
     self.events["com_x_wheels_m"] = com
@@ -983,7 +1002,8 @@ class Trip:
     obs = climber.begin(self.rec, jax.random.PRNGKey(self.cfg.seed),
                         self.riser, self.goal_index, self.cfg.mass)
     while True:
-      obs, out = climber.step(self.rec, self.policy(obs))
+      obs, out, readings = climber.step(self.rec, self.policy(obs))
+      self._supervise_climb(out, readings)
       if bool(out["done"]):
         break
     if len(self.ids.horizontal_act):  # the env's filter state carries on
@@ -994,6 +1014,40 @@ class Trip:
     if not bool(out["success"]):
       why = "fell" if bool(out["fell"]) else "timed out"
       raise TripFailure(f"the climb {why}")
+
+  def _toe_ground(self, toe_pos) -> np.ndarray:
+    """(4,) ground heights (m) under the toes."""
+    toe = np.asarray(toe_pos, float)
+    return self.env.built.surface_height(toe[:, 0], toe[:, 1], self.riser)
+
+  def _supervise_climb(self, out, readings):
+    """The supervisor's attitude rules after a decision: outside them the
+    gait stops (the legs hold their targets) and the trip fails."""
+    pitch, roll = (float(a) for a in sensors.pitch_roll(
+        np.asarray(readings.rot)))
+    on_flight = supervisor.level_spread(
+        self._toe_ground(readings.toe_pos)) > supervisor.LEVEL_TOLERANCE
+    seat = float(out["seat_pitch"]) - self.env.config.chair.recline
+    values = supervisor.attitude(pitch, roll, seat, on_flight)
+    peaks = self.events.setdefault("climb_attitude_peak_deg", {})
+    for k, v in values.items():
+      peaks[k] = max(peaks.get(k, 0.0), v)
+    self._act(supervisor.check_climb(values, "climb"), hold=True)
+
+  def _act(self, verdict, hold: bool = False):
+    """Ends the trip on a supervisor verdict (after `STOP_HOLD_S` of the
+    legs holding their targets where `hold`)."""
+    if verdict is None:
+      return
+    self.verdict = verdict
+    if hold:
+      self.wheels.hold(STOP_HOLD_S)
+    raise TripFailure(verdict.message())
+
+  def _may_transform(self, phase: str):
+    """The supervisor's flight rule before a transformation."""
+    toes = self.data.xpos[list(self.ids.toe_bodies)]
+    self._act(supervisor.may_transform(self._toe_ground(toes), phase))
 
   def settle(self):
     """settle: the TG amplitude ramps to zero; waits for rest; plants."""
@@ -1009,6 +1063,7 @@ class Trip:
 
   def to_wheel(self):
     """to_wheel: walking stance -> wheeled posture, chair back to ride."""
+    self._may_transform("to_wheel")
     self.rec.begin("to_wheel")
     com = self.com_x()
     self.events["com_x_walking_m"] = com
@@ -1061,6 +1116,11 @@ class Trip:
             "seat_pitch": math.degrees(wheeled.TRANSITION_MAX_SEAT_PITCH),
         },
         "events": self.events,
+        "supervisor": {
+            "acted": (None if self.verdict is None
+                      else dataclasses.asdict(self.verdict)),
+            "bounds_deg": {b.name: b.limit_deg for b in supervisor.BOUNDS},
+        },
         "env_overrides": [list(kv) for kv in self.cfg.env_overrides],
         "passenger_kg": self.cfg.mass,
         "riser_m": self.riser,
@@ -1149,7 +1209,11 @@ def main(argv=None):
   p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                  help="env setting on top of the policy's trained config,"
                  " e.g. chair.suspension.fore_aft_hz=1.0 (repeatable; a"
-                 " model card's eval_override)")
+                 " a model card's eval_override; wins over the card's)")
+  p.add_argument("--no-card-settings", action="store_true",
+                 help="leave out the env settings of the policy's model"
+                 " card (an export's eval.json `eval_override`), applied by"
+                 " default")
   args = p.parse_args(argv)
   try:
     sets = []
@@ -1158,11 +1222,17 @@ def main(argv=None):
       if not eq or not key:
         raise TripError(f"--set {item!r}: give KEY=VALUE")
       sets.append((key, value))
+    card = () if args.no_card_settings else checkpoint.card_settings(
+        args.policy)
+    if card:
+      print(f"{args.policy}: applying its model card's env settings"
+            f" ({checkpoint.describe_settings(card)}); --no-card-settings"
+            " leaves them out", file=sys.stderr)
     cfg = TripConfig(task=args.task, spec=trip_spec(riser=args.riser),
                      mass=args.mass, seed=args.seed,
                      climb_goal_index=args.climb_goal_index,
                      fps=0.0 if args.no_video else args.fps,
-                     env_overrides=tuple(sets))
+                     env_overrides=card + tuple(sets))
     policy, env_cfg = load_policy(args.policy, args.task)
     report = run(cfg, policy, env_cfg, args.out, str(args.policy))
   except (TripError, checkpoint.CheckpointError, stairs.StairError,

@@ -8,6 +8,7 @@ from mujoco import mjx
 import numpy as np
 import pytest
 
+from quadchair import arrival
 from quadchair import chair
 from quadchair import curriculum
 from quadchair import env as env_lib
@@ -153,12 +154,24 @@ def test_fall_goal_and_timeout_terminate(env, fns, far):
   out = fns["judge"](info, _kinematics(env, data.replace(qpos=q)))
   assert bool(out["fell"]) and bool(out["done"]) and not bool(out["success"])
   assert float(out["terms"]["fall"]) == -1000
-  # Trunk centre inside the goal box: success, +10000.
+  # Trunk centre inside the goal box, at rest: success only once it has
+  # stood there for arrival.hold_s, then +10000.
   goal = info["goal_center"]
   q = data.qpos.at[0:2].set(goal + 0.1)
-  out = fns["judge"](info, _kinematics(env, data.replace(qpos=q)))
+  inside = _kinematics(env, data.replace(qpos=q, qvel=data.qvel * 0))
+  out = fns["judge"](info, inside)
+  assert bool(out["in_goal"]) and int(out["held"]) == 1
+  assert not bool(out["success"]) and not bool(out["done"])
+  assert float(out["terms"]["goal"]) == 0
+  need = arrival.hold_steps(env.config.arrival, env.config.ctrl_dt)
+  standing = {**info, "held": jp.int32(need - 1)}
+  out = fns["judge"](standing, inside)
   assert bool(out["success"]) and bool(out["done"])
   assert float(out["terms"]["goal"]) == 10000
+  # Moving through it at 0.5 m/s: the count starts again, no success.
+  moving = inside.replace(qvel=inside.qvel.at[0].set(0.5))
+  out = fns["judge"](standing, moving)
+  assert int(out["held"]) == 0 and not bool(out["success"])
   # Time limit: done, flagged as time-out (truncation), not a failure.
   late = {**info, "step": jp.int32(env.episode_steps)}
   out = fns["judge"](late, data)

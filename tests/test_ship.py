@@ -43,3 +43,15 @@ def test_a_task_override_replaces_the_shared_one_for_that_task_only():
   for bad in ("stairs:chair.recline=0.2", "chair.recline", "descent:=1"):
     with pytest.raises(argparse.ArgumentTypeError, match="KEY=VALUE|task"):
       ship._override(bad)
+
+
+def test_a_shipped_policy_is_replaced_only_with_force(zero_policy):
+  # models/policies/ascent is shipped in the repository.
+  with pytest.raises(ship.ShipError, match="pass --force") as e:
+    ship.check_targets([f"ascent={zero_policy}"], force=False)
+  assert "\n" not in str(e.value)
+  ship.check_targets([f"ascent={zero_policy}"], force=True)
+  with pytest.raises(ship.ShipError, match="TASK=WORKDIR"):
+    ship.check_targets([f"stairs={zero_policy}"], force=True)
+  with pytest.raises(ship.checkpoint.CheckpointError, match="does not exist"):
+    ship.check_targets(["ascent=no/such/run"], force=True)
