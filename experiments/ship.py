@@ -1,20 +1,25 @@
 """Ship trained policies: export, evaluate, and write their numbers down.
 
   python experiments/ship.py --run ascent=runs/cpu_ascent \
-      --run descent=runs/cpu_descent --episodes 200 --cell-episodes 50 \
+      --run descent=runs/cpu_descent [--force] [--cards-only] \
+      --episodes 200 --cell-episodes 50 \
       --workers 2 [--mjx-episodes 16] [--machine "2-core CPU, C MuJoCo"] \
       [--eval-override chair.tilt_leveling=True] \
       [--executor ray [--ray-address HOST:PORT] [--retries 2]]
 
 For each TASK=WORKDIR: exports the workdir's latest checkpoint to
-models/policies/TASK (replacing an older export), evaluates it with
+models/policies/TASK (a shipped policy is replaced only with --force),
+evaluates it with
 `quadchair.evaluate` in C MuJoCo at full difficulty (the trained maximum
 riser, the far landing, the heaviest passenger) over `--episodes` seeds,
 then per riser (flat, 4, 8, 10, 12, 14, 16 cm) and per passenger (10,
 35, 57, 80 kg) over `--cell-episodes`, and writes the model card
 (models/policies/TASK/README.md) and experiments/results.md from the
 evaluator's reports (also kept as JSON next to them). No number in either
-file is typed by hand: rerun this script to refresh them. The episodes
+file is typed by hand: rerun this script to refresh them (`--cards-only`
+rewrites the cards and results.md from the shipped eval.json, without
+exporting or evaluating; results.md keeps the card of every shipped task,
+shipped now or before). The episodes
 run on this machine's process pool of `--workers`, or with `--executor
 ray` on Ray actors (quadchair.executor); the numbers are the same.
 
@@ -170,13 +175,13 @@ def curve(workdir: pathlib.Path, name: str = "metrics.jsonl",
     if r["env_steps"] >= next_at or r is rows[-1]:
       picked.append(r)
       next_at = r["env_steps"] + every
-  fmt = lambda r, k, f: f.format(r[k]) if k in r else "-"
+  fmt = lambda r, k, f: f.format(r[k]) if r.get(k) is not None else "-"
   lines = ["| env steps | mean level | mean riser cm | success | fall |"
            " touch | policy std |", "| --- | --- | --- | --- | --- | --- |"
            " --- |"]
   for r in picked:
-    riser = (f"{100 * r['curriculum/riser']:.1f}" if "curriculum/riser" in r
-             else "-")
+    riser = (f"{100 * r['curriculum/riser']:.1f}"
+             if r.get("curriculum/riser") is not None else "-")
     lines.append(
         f"| {r['env_steps']:,} | {fmt(r, 'curriculum/level', '{:.2f}')} |"
         f" {riser} | {fmt(r, 'episode/success', '{:.2f}')} |"
@@ -294,8 +299,9 @@ def check_targets(runs, force: bool) -> None:
                       " pass --force to replace it (its card goes too)")
 
 
-def ship(task, workdir, args, executor=None) -> str:
-  out = ROOT / "models" / "policies" / task
+def export_and_evaluate(task, workdir, out, args, executor=None):
+  """Exports `workdir` to `out`, runs every evaluation and writes them to
+  out/eval.json; returns (meta, where a fine-tune started, reports)."""
   _, params, meta = checkpoint.load_policy(workdir)
   start = _started_from(meta)
   checkpoint.export_policy(out, params, meta, overwrite=True)
@@ -322,6 +328,32 @@ def ship(task, workdir, args, executor=None) -> str:
              "eval_override": [list(kv) for kv in extra]}
   (out / "eval.json").write_text(json.dumps(reports, indent=1,
                                             default=float))
+  return meta, start, reports
+
+
+def saved_reports(out: pathlib.Path) -> dict:
+  """A shipped policy's eval.json with its riser and mass keys as numbers
+  again (JSON keeps them as strings)."""
+  reports = json.loads((out / "eval.json").read_text())
+  for key in ("risers", "masses"):
+    reports[key] = {float(k): v for k, v in reports[key].items()}
+  return reports
+
+
+def ship(task, workdir, args, executor=None) -> str:
+  """Ships `workdir` as models/policies/TASK and writes its card; with
+  --cards-only, rewrites the card from the shipped eval.json instead."""
+  out = ROOT / "models" / "policies" / task
+  if args.cards_only:
+    meta = checkpoint.load_policy(out)[2]
+    start, reports = meta.get("init_from"), saved_reports(out)
+  else:
+    meta, start, reports = export_and_evaluate(task, workdir, out, args,
+                                               executor)
+  full, train, gap = reports["full"], reports["training"], reports["mjx_gap"]
+  risers = list(reports["risers"].items())
+  masses = list(reports["masses"].items())
+  extra = tuple(tuple(kv) for kv in reports["eval_override"])
   cfg = meta["config"]
   untrained = _untrained(cfg["env"], extra)
   lines = [
@@ -391,11 +423,15 @@ def main():
                  " results.md (e.g. an earlier GPU run)")
   p.add_argument("--force", action="store_true",
                  help="replace the shipped policy (and card) of each task")
+  p.add_argument("--cards-only", action="store_true",
+                 help="no export or evaluation: rewrite each TASK's card and"
+                 " results.md from its shipped eval.json (WORKDIR: the run"
+                 " it was shipped from)")
   executor_lib.add_flags(p)
   args = p.parse_args()
   args.eval_override = tuple(args.eval_override)
   try:
-    check_targets(args.run, args.force)
+    check_targets(args.run, args.force or args.cards_only)
     with executor_lib.from_args(args, args.workers) as ex:
       for item in args.run:
         task, workdir = item.split("=", 1)

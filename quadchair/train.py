@@ -54,11 +54,13 @@ LAYOUT_KEYS = ("ppo.batch_size", "ppo.num_minibatches",
                "ppo.num_updates_per_batch", "ppo.learning_rate_schedule",
                "ppo.desired_kl", "ppo.min_learning_rate",
                "ppo.max_learning_rate")
+# What success means (env.arrival) may change too: a run started under
+# the paper's entry rule goes on under it, or switches to arrival.
 RESUMABLE_CHANGES = ("ppo.num_timesteps", "train.", "env.mujoco_threads",
-                     "cpu.", "env.reward.scales.",
+                     "cpu.", "env.reward.scales.", "env.arrival",
                      "ppo.entropy_cost") + LAYOUT_KEYS + CHAIR_RULE
 # Of those, the ones that change what is learnt: printed on resume.
-PRINTED_CHANGES = ("env.reward.scales.", "ppo.entropy_cost",
+PRINTED_CHANGES = ("env.reward.scales.", "env.arrival", "ppo.entropy_cost",
                    "ppo.num_updates_per_batch",
                    "ppo.learning_rate_schedule") + CHAIR_RULE
 # Keys whose change resumes the policy on fresh envs (another backend,
@@ -362,8 +364,11 @@ def _open_workdir(workdir: pathlib.Path, cfg, resume: bool):
     )
   meta = checkpoint.read_meta(mngr, step)
   default = config_lib.base_config(cfg.env.task).to_dict()
+  # A checkpoint from before arrival (issue 29) succeeded on entry: the
+  # switch to arrival, a change of task, is printed like any other.
   diffs = [(k, a, b) for k, a, b in _diff(meta["config"], cfg.to_dict())
-           if not _added_since(k, a, b, meta["config"], default)]
+           if k.startswith("env.arrival")
+           or not _added_since(k, a, b, meta["config"], default)]
   changed = [d for d in diffs
              if not d[0].startswith(RESUMABLE_CHANGES + FRESH_ENV_CHANGES)]
   for k, a, b in diffs:

@@ -128,9 +128,10 @@ NEAR_M = 0.8  # m, hits this close (along travel) define the floor level
 AHEAD_M = 0.3  # m, stairs are looked for beyond this (along travel)
 RANGE_MARGIN = 0.2  # m, rays expected to hit within range minus this
 MAP_MARGIN = 0.2  # m, map fallback begins this before the braking point
-# s, TG amplitude ramp-down after the climb (stepping to a stop): the
-# trained ascent policy reaches its goal at 1-2 m/s, and a 1 s ramp tipped
-# it over (experiments/trips.md).
+# s, TG amplitude ramp-down after the climb (stepping to a stop), from the
+# env's arrival fade: the climb now ends standing in the goal (issue 29),
+# the fade near 0; before, the ascent policy arrived at 1-2 m/s and a 1 s
+# ramp from full amplitude tipped it over (experiments/trips_settle_1s.md).
 SETTLE_S = 2.0
 REST_S = 0.5  # s of stillness after each transition
 STOP_HOLD_S = 1.0  # s the legs hold their targets after a supervisor stop
@@ -835,12 +836,64 @@ class Settler:
     return feet, legs
 
 
+class Guard:
+  """The supervisor's rules (quadchair.supervisor) applied to this trip's
+  robot: after each decision of the climb, and before each transformation.
+  A rule that acts is kept (`verdict`), the legs hold their targets for
+  STOP_HOLD_S where the gait was running, and TripFailure ends the trip."""
+
+  def __init__(self, env: env_lib.StairEnv, data, riser: float,
+               hold: Callable[[float], None]):
+    self.env, self.data, self.riser, self._hold = env, data, riser, hold
+    self.verdict = None
+    self.peaks = {}  # deg, the climb's largest value of each bound
+
+  def toe_ground(self, toe_pos) -> np.ndarray:
+    """(4,) ground heights (m) under the toes."""
+    toe = np.asarray(toe_pos, float)
+    return self.env.built.surface_height(toe[:, 0], toe[:, 1], self.riser)
+
+  def after_decision(self, out, readings):
+    """The attitude rules on one decision's outcome and readings."""
+    pitch, roll = (float(a) for a in sensors.pitch_roll(
+        np.asarray(readings.rot)))
+    on_flight = supervisor.level_spread(
+        self.toe_ground(readings.toe_pos)) > supervisor.LEVEL_TOLERANCE
+    seat = float(out["seat_pitch"]) - self.env.config.chair.recline
+    values = supervisor.attitude(pitch, roll, seat, on_flight)
+    for k, v in values.items():
+      self.peaks[k] = max(self.peaks.get(k, 0.0), v)
+    self._act(supervisor.check_climb(values, "climb"), hold=True)
+
+  def before_transform(self, phase: str):
+    """The flight rule before `phase` changes the mode."""
+    toes = self.data.xpos[list(self.env.ids.toe_bodies)]
+    self._act(supervisor.may_transform(self.toe_ground(toes), phase))
+
+  def _act(self, verdict, hold: bool = False):
+    if verdict is None:
+      return
+    self.verdict = verdict
+    if hold:
+      self._hold(STOP_HOLD_S)
+    raise TripFailure(verdict.message())
+
+  def report(self) -> dict:
+    return {
+        "acted": (None if self.verdict is None
+                  else dataclasses.asdict(self.verdict)),
+        "bounds_deg": {b.name: b.limit_deg for b in supervisor.BOUNDS},
+        "climb_peaks_deg": self.peaks,
+    }
+
+
 class Trip:
   """The state machine of one trip; `run()` returns the report dict.
 
   Each phase (PHASES) is a short public method over the parts above:
   `Wheels` + `StairFinder` (drive, drive_goal), `play_transition` (to_walk,
-  to_wheel), `Climber` (climb), `Settler` (settle). Tests run some of them:
+  to_wheel), `Climber` (climb), `Settler` (settle); `Guard` applies the
+  supervisor's rules. Tests run some of them:
   `reset()` puts the robot on its wheels at the start; `place_walking(x)`
   stands it in the walking stance at plan position x instead.
   """
@@ -877,7 +930,7 @@ class Trip:
     self.wheels = Wheels(self.model, self.data, self.ids, self.geom,
                          self.rec, self.step, self.course.travel)
     self.events = {}
-    self.verdict = None  # the supervisor rule that ended the trip, if any
+    self.guard = Guard(self.env, self.data, self.riser, self.wheels.hold)
     self.transitions = {}
     self._climber = None
     self._walk_feet = None  # toes (trunk frame) when the climb has settled
@@ -979,7 +1032,7 @@ class Trip:
 
   def to_walk(self):
     """to_walk: wheeled posture -> the env's walking stance."""
-    self._may_transform("to_walk")
+    self.guard.before_transform("to_walk")
     self.rec.begin("to_walk")
     com = self.com_x()
     self.events["com_x_wheels_m"] = com
@@ -1003,7 +1056,7 @@ class Trip:
                         self.riser, self.goal_index, self.cfg.mass)
     while True:
       obs, out, readings = climber.step(self.rec, self.policy(obs))
-      self._supervise_climb(out, readings)
+      self.guard.after_decision(out, readings)
       if bool(out["done"]):
         break
     if len(self.ids.horizontal_act):  # the env's filter state carries on
@@ -1014,40 +1067,6 @@ class Trip:
     if not bool(out["success"]):
       why = "fell" if bool(out["fell"]) else "timed out"
       raise TripFailure(f"the climb {why}")
-
-  def _toe_ground(self, toe_pos) -> np.ndarray:
-    """(4,) ground heights (m) under the toes."""
-    toe = np.asarray(toe_pos, float)
-    return self.env.built.surface_height(toe[:, 0], toe[:, 1], self.riser)
-
-  def _supervise_climb(self, out, readings):
-    """The supervisor's attitude rules after a decision: outside them the
-    gait stops (the legs hold their targets) and the trip fails."""
-    pitch, roll = (float(a) for a in sensors.pitch_roll(
-        np.asarray(readings.rot)))
-    on_flight = supervisor.level_spread(
-        self._toe_ground(readings.toe_pos)) > supervisor.LEVEL_TOLERANCE
-    seat = float(out["seat_pitch"]) - self.env.config.chair.recline
-    values = supervisor.attitude(pitch, roll, seat, on_flight)
-    peaks = self.events.setdefault("climb_attitude_peak_deg", {})
-    for k, v in values.items():
-      peaks[k] = max(peaks.get(k, 0.0), v)
-    self._act(supervisor.check_climb(values, "climb"), hold=True)
-
-  def _act(self, verdict, hold: bool = False):
-    """Ends the trip on a supervisor verdict (after `STOP_HOLD_S` of the
-    legs holding their targets where `hold`)."""
-    if verdict is None:
-      return
-    self.verdict = verdict
-    if hold:
-      self.wheels.hold(STOP_HOLD_S)
-    raise TripFailure(verdict.message())
-
-  def _may_transform(self, phase: str):
-    """The supervisor's flight rule before a transformation."""
-    toes = self.data.xpos[list(self.ids.toe_bodies)]
-    self._act(supervisor.may_transform(self._toe_ground(toes), phase))
 
   def settle(self):
     """settle: the TG amplitude ramps to zero; waits for rest; plants."""
@@ -1063,7 +1082,7 @@ class Trip:
 
   def to_wheel(self):
     """to_wheel: walking stance -> wheeled posture, chair back to ride."""
-    self._may_transform("to_wheel")
+    self.guard.before_transform("to_wheel")
     self.rec.begin("to_wheel")
     com = self.com_x()
     self.events["com_x_walking_m"] = com
@@ -1116,11 +1135,7 @@ class Trip:
             "seat_pitch": math.degrees(wheeled.TRANSITION_MAX_SEAT_PITCH),
         },
         "events": self.events,
-        "supervisor": {
-            "acted": (None if self.verdict is None
-                      else dataclasses.asdict(self.verdict)),
-            "bounds_deg": {b.name: b.limit_deg for b in supervisor.BOUNDS},
-        },
+        "supervisor": self.guard.report(),
         "env_overrides": [list(kv) for kv in self.cfg.env_overrides],
         "passenger_kg": self.cfg.mass,
         "riser_m": self.riser,

@@ -121,7 +121,8 @@ def test_evaluate_end_to_end(zero_policy, tmp_path, capsys):
   code = evaluate.run([str(zero_policy), "--episodes", "2", "--out", str(out),
                        "--csv", str(rows_csv), "--video", str(video),
                        "--mjx-episodes", "2", "--no-progress",
-                       "--config.episode_length_s=0.5"])
+                       "--config.episode_length_s=0.5",
+                       "--config.arrival.hold_s=0.1"])
   text = capsys.readouterr().out
   assert code == 0
   report = strict_json(out.read_text())

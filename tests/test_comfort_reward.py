@@ -111,6 +111,7 @@ def env():
   c.lidar.num_azimuth = 2
   c.lidar.layers_deg = (0.0,)
   c.episode_length_s = EPISODE * c.ctrl_dt
+  c.arrival.hold_s = 0.0  # success on entry: the episode is 0.2 s
   c.reward.scales.comfort = -1.0
   return env_lib.StairEnv(c)
 

@@ -21,7 +21,8 @@ from quadchair import executor
 
 # Flat, one second each: the zero policy's cheapest episodes.
 SHORT = evaluate.Scenario("ascent", riser=0.0,
-                          extra=(("episode_length_s", "1.0"),))
+                          extra=(("episode_length_s", "1.0"),
+                                 ("arrival.hold_s", "0.5")))
 TIMING = ("wall_s", "throughput")  # the only fields allowed to differ
 FIRST = 100  # SHORT's seeds here: FIRST .. FIRST + 3
 DEATHS = {FIRST + 1: 1, FIRST + 2: 99}  # worker deaths per seed
@@ -222,6 +223,7 @@ def test_the_cli_starts_and_stops_its_own_ray(zero_policy, pool_rows,
   proc = subprocess.run(
       [sys.executable, "-m", "quadchair.evaluate", str(zero_policy),
        "--episodes", "4", "--riser", "0", "--config.episode_length_s=1.0",
+       "--config.arrival.hold_s=0.5",
        "--seed", str(FIRST), "--executor", "ray", "--workers", "1",
        "--out", str(out),
        "--no-progress"],
