@@ -220,7 +220,12 @@ def test_resume_with_more_envs_keeps_levels_and_step_count(
   assert meta["env_steps"] == 6 * PER_ITER
 
 
-FRONTIER = ["--config.env.curriculum.enabled=true",
+# The paper's entry rule (no hold, no fade): the tiny runs' episodes end
+# as soon as a goal 0.5 m away is entered, so the table fills within a few
+# iterations.
+FRONTIER = ["--config.env.arrival.hold_s=0",
+            "--config.env.arrival.slow_radius=0",
+            "--config.env.curriculum.enabled=true",
             "--config.env.curriculum.mode=frontier",
             "--config.env.curriculum.distance_levels=2",
             "--config.env.curriculum.kick_levels=0",
