@@ -29,6 +29,12 @@ def small_config():
   c.mujoco_threads = 2
   c.lidar.num_azimuth = 4
   c.lidar.layers_deg = (0.0, 30.0)
+  # The paper's entry rule (no hold, no fade): these comparisons of two
+  # step loops end on entering the goal, short enough for the trot to keep
+  # their float32 rounding at a few mm (a 1 s hold and the slow arrival
+  # let it grow to ~0.1 m, the outcome still the same).
+  c.arrival.hold_s = 0.0
+  c.arrival.slow_radius = 0.0
   return c
 
 
