@@ -352,6 +352,9 @@ def test_the_env_compensates_the_horizontal_slides():
   sc = cfg.env.chair.suspension
   sc.enabled, sc.fore_aft_hz, sc.lateral_hz = True, 0.5, 0.5
   sc.horizontal_follow_hz = 0.5
+  # The first level's goal lies within the arrival's slowing radius: no
+  # fade, so the gait ramps in at full amplitude and tilts the chair.
+  cfg.env.arrival.slow_radius = 0.0
   sim = cpu_sim.CpuSim(cfg.env)
   m, ids = sim.model, sim.env.ids
   sim.reset(jax.random.PRNGKey(0), overrides={"mass": 57.0})
