@@ -834,13 +834,13 @@ def _grid_sources(spec: dict, cells) -> dict:
   return out
 
 
-def card_settings(path, quiet: bool = False) -> tuple:
+def card_settings(path) -> tuple:
   """The policy's model-card env settings (checkpoint.card_settings), and
   a line on stderr that says they are applied."""
   from quadchair import checkpoint  # pylint: disable=import-outside-toplevel
 
   card = checkpoint.card_settings(path)
-  if card and not quiet:
+  if card:
     print(f"{path}: applying its model card's env settings"
           f" ({checkpoint.describe_settings(card)}); --no-card-settings"
           " leaves them out", file=sys.stderr)
@@ -878,8 +878,8 @@ def run_grid(spec: dict, out_dir: pathlib.Path, progress: bool = True,
           "episodes": N, "workers": W, "axes": {"task": [...], "riser": [...],
           "mass": [...], "seed": [...]}}; a cell's episodes use seeds
   seed * 100000 + i. An exported policy's model-card env settings apply
-  to its cells unless the spec says "card_settings": false. Finished cells are kept in out_dir/cells/ (strict
-  JSON) with the key they were made for: the checkpoint's path, env steps
+  to its cells unless the spec says "card_settings": false. Finished
+  cells are kept in out_dir/cells/ (strict JSON) with the key they were made for: the checkpoint's path, env steps
   and policy digest, the episodes and the seed. A cell whose key still
   matches is skipped when the grid runs again, so an interrupted grid
   resumes; any other, or one with failed episodes, is run again. Cells

@@ -36,6 +36,8 @@ Phases, in order (`PHASES`), each a public method of `Trip`:
               physics step is recorded and the episode starts from the
               robot's actual state instead of a reset.
   settle      the TG amplitude ramps to zero, the feet come to the stance.
+  to_wheel    walking stance -> wheeled posture (wheeled.walk_to_wheel).
+  drive_goal  on wheels to the trip goal, braking to a stop inside it.
 
 A safety supervisor (quadchair.supervisor) watches the trip: no
 transformation with the toes on different stair levels, and after each
@@ -43,8 +45,6 @@ decision of the climb the trunk's and seat's attitude against bounds from
 ISO 7176 and the paper; a rule that acts stops the gait (the legs hold)
 and ends the trip, and report.json's `supervisor` says which rule, what it
 measured and the bound.
-  to_wheel    walking stance -> wheeled posture (wheeled.walk_to_wheel).
-  drive_goal  on wheels to the trip goal, braking to a stop inside it.
 
 Localisation is the simulator's trunk pose (the env's navigation does the
 same); only the stair detection uses the LiDAR.
@@ -81,7 +81,6 @@ import dataclasses  # pylint: disable=wrong-import-position
 import json  # pylint: disable=wrong-import-position
 import math  # pylint: disable=wrong-import-position
 import pathlib  # pylint: disable=wrong-import-position
-import sys  # pylint: disable=wrong-import-position
 from typing import Callable  # pylint: disable=wrong-import-position
 
 import jax  # pylint: disable=wrong-import-position
@@ -97,6 +96,7 @@ from quadchair import constants  # pylint: disable=wrong-import-position
 from quadchair import cpu_sim  # pylint: disable=wrong-import-position
 from quadchair import curriculum  # pylint: disable=wrong-import-position
 from quadchair import env as env_lib  # pylint: disable=wrong-import-position
+from quadchair import evaluate  # pylint: disable=wrong-import-position
 from quadchair import gait  # pylint: disable=wrong-import-position
 from quadchair import kinematics  # pylint: disable=wrong-import-position
 from quadchair import scene  # pylint: disable=wrong-import-position
@@ -1237,12 +1237,8 @@ def main(argv=None):
       if not eq or not key:
         raise TripError(f"--set {item!r}: give KEY=VALUE")
       sets.append((key, value))
-    card = () if args.no_card_settings else checkpoint.card_settings(
+    card = () if args.no_card_settings else evaluate.card_settings(
         args.policy)
-    if card:
-      print(f"{args.policy}: applying its model card's env settings"
-            f" ({checkpoint.describe_settings(card)}); --no-card-settings"
-            " leaves them out", file=sys.stderr)
     cfg = TripConfig(task=args.task, spec=trip_spec(riser=args.riser),
                      mass=args.mass, seed=args.seed,
                      climb_goal_index=args.climb_goal_index,
