@@ -6,7 +6,10 @@ together to their maxima while the kick stays minimal (levels 0 ..
 `distance_levels - 1`), then only the kick rises (the remaining levels). At
 the top level the riser is drawn from [maximum - jitter, maximum] so the
 final policy is not tuned to a single staircase without training on risers
-its chair cannot clear (experiments/learnability.md).
+its chair cannot clear (experiments/learnability.md); `top_riser_above` and
+`top_mass_below` / `top_mass_above` widen that draw past the full
+difficulty, for a policy that must keep taller risers and lighter or heavier
+passengers (experiments/arrival/).
 
 Two rules (`mode`) decide which level an episode plays:
 
@@ -58,6 +61,9 @@ def default_config() -> ml_collections.ConfigDict:
   c.demote = 0  # at most this many successes in a full window: step back
   c.init_max_level = 0  # initial levels drawn uniformly in [0, this]
   c.top_riser_jitter = 0.02  # m, drawn below kick_max at the top level
+  c.top_riser_above = 0.0  # m, and up to this above kick_max there
+  c.top_mass_below = 0.0  # kg, top-level mass drawn from mass_max - this
+  c.top_mass_above = 0.0  # kg, ... to mass_max + this
   c.mode = "ladder"  # "ladder" (per env) or "frontier" (population)
   # The frontier rule (mode="frontier"):
   c.memory = 200  # episodes: the table forgets with this horizon per level
@@ -85,6 +91,15 @@ def check(c) -> None:
     raise ValueError(
         "curriculum minima must be positive (kick_min may be 0)"
     )
+  spreads = ("top_riser_jitter", "top_riser_above", "top_mass_below",
+             "top_mass_above")
+  for name in spreads:
+    if c[name] < 0:
+      raise ValueError(f"curriculum.{name}={c[name]} must be >= 0")
+  if c.top_mass_below >= c.mass_max:
+    raise ValueError(
+        f"curriculum.top_mass_below={c.top_mass_below} leaves no passenger:"
+        f" keep it below mass_max ({c.mass_max})")
   if c.distance_levels < 1 or c.kick_levels < 0:
     raise ValueError(
         "curriculum needs distance_levels >= 1 and kick_levels >= 0"
@@ -182,13 +197,26 @@ def goal_distances(c) -> list[float]:
   ]
 
 
-def sample_riser(c, level, rng) -> jax.Array:
-  """The level's riser, jittered downwards at the top level (m)."""
+def sample_scene(c, level, rng) -> Params:
+  """The level's scene, with the top level's riser and mass drawn from their
+  spreads around the full difficulty (m, m, kg)."""
   p = params(c, level)
   top = jp.asarray(level) >= num_levels(c) - 1 if c.enabled else True
-  jitter = jax.random.uniform(rng, (), minval=-c.top_riser_jitter,
-                              maxval=0.0)
-  return jp.where(top, jp.maximum(p.riser + jitter, 0.0), p.riser)
+  riser = p.riser + jax.random.uniform(
+      rng, (), minval=-c.top_riser_jitter, maxval=c.top_riser_above)
+  mass = p.mass + jax.random.uniform(
+      jax.random.fold_in(rng, 1), (), minval=-c.top_mass_below,
+      maxval=c.top_mass_above)
+  return Params(
+      riser=jp.where(top, jp.maximum(riser, 0.0), p.riser),
+      distance=p.distance,
+      mass=jp.where(top, mass, p.mass),
+  )
+
+
+def max_riser(c) -> float:
+  """The tallest riser the curriculum draws (m)."""
+  return c.kick_max + c.top_riser_above
 
 
 # --------------------------------------------------------------------------

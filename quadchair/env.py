@@ -164,9 +164,10 @@ class StairEnv:
     self._episode_steps = int(round(c.episode_length_s / c.ctrl_dt))
 
     spec = scene.spec_from(c.stairs.to_dict())
-    if spec.riser < c.curriculum.kick_max:  # the tallest riser it will see
-      spec = spec.replace(riser=c.curriculum.kick_max,
-                          max_riser=max(spec.max_riser, c.curriculum.kick_max))
+    tallest = curriculum.max_riser(c.curriculum)  # the tallest it will see
+    if spec.riser < tallest:
+      spec = spec.replace(riser=tallest,
+                          max_riser=max(spec.max_riser, tallest))
     # The C MuJoCo model of this scene (the evaluator, trip and renderer
     # use it); the physics backend loads its own variant of the same MJCF.
     self.mj_model, self.built = scene.load(spec, c.task, sensors="mjcf+toe",
@@ -734,9 +735,8 @@ class StairEnv:
   def scene_params(self, rng, cur: curriculum.State):
     """Riser (m), goal index, passenger mass (kg) for a curriculum state."""
     cc = self._config.curriculum
-    p = curriculum.params(cc, cur.level)
-    riser = curriculum.sample_riser(cc, cur.level, rng)
-    return riser, curriculum.goal_index(cc, cur.level), p.mass, p.distance
+    p = curriculum.sample_scene(cc, cur.level, rng)
+    return p.riser, curriculum.goal_index(cc, cur.level), p.mass, p.distance
 
   def start_qpos(self, rng, riser):
     """Home posture at the task's start, with position and yaw noise."""

@@ -114,6 +114,9 @@ def env_config(meta: dict, sc: Scenario):
   cur = env.curriculum
   cur.enabled = False
   cur.top_riser_jitter = 0.0
+  cur.top_riser_above = 0.0
+  cur.top_mass_below = 0.0
+  cur.top_mass_above = 0.0
   if sc.riser is not None:
     if sc.riser < 0:
       raise EvalError(f"--riser {sc.riser}: must be >= 0")

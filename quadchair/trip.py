@@ -220,7 +220,8 @@ def env_config(task: str, spec: stairs.StairSpec, base=None,
         f" with --task {c.task}"
     )
   c.stairs = ml_collections.ConfigDict(dict(vars(spec)))
-  c.stairs.max_riser = max(c.stairs.max_riser, c.curriculum.kick_max
+  c.stairs.max_riser = max(c.stairs.max_riser,
+                           curriculum.max_riser(c.curriculum)
                            + c.curriculum.top_riser_jitter)
   return c
 

@@ -203,9 +203,39 @@ def test_the_population_stays_where_the_policy_fails():
     (dict(promote_rate=0.0), "curriculum.promote_rate=0.0"),
     (dict(ahead_share=-0.1), "curriculum.ahead_share=-0.1"),
     (dict(demote_rate=0.9), "curriculum.demote_rate=0.9"),
+    (dict(top_riser_above=-0.02), "curriculum.top_riser_above=-0.02"),
+    (dict(top_mass_below=60.0), "curriculum.top_mass_below=60.0 leaves"),
 ])
 def test_impossible_frontier_settings_are_refused_in_one_line(changes,
                                                               message):
   with pytest.raises(ValueError, match=message) as e:
     curriculum.check(frontier_config(**changes))
   assert "\n" not in str(e.value)
+
+
+def test_the_top_level_draws_riser_and_mass_from_their_spreads():
+  c = frontier_config(top_riser_jitter=0.02, top_riser_above=0.04,
+                      top_mass_below=47.0, top_mass_above=23.0)
+  top = curriculum.num_levels(c) - 1
+  keys = jax.random.split(jax.random.PRNGKey(0), 2000)
+  draw = jax.vmap(lambda k, l: curriculum.sample_scene(c, l, k))
+  p = draw(keys, jp.full(2000, top))
+  riser, mass = np.asarray(p.riser), np.asarray(p.mass)
+  assert riser.min() >= c.kick_max - 0.02 - 1e-6
+  assert riser.max() <= c.kick_max + 0.04 + 1e-6
+  assert np.mean(riser > c.kick_max) == pytest.approx(2 / 3, abs=0.05)
+  assert mass.min() >= 10.0 - 1e-4 and mass.max() <= 80.0 + 1e-4
+  assert np.std(mass) == pytest.approx(70 / 12 ** 0.5, rel=0.1)
+  assert curriculum.max_riser(c) == pytest.approx(c.kick_max + 0.04)
+  # Below the top the level's own scene, whatever the spreads.
+  below = draw(keys[:10], jp.full(10, top - 1))
+  want = curriculum.params(c, top - 1)
+  np.testing.assert_allclose(below.riser, want.riser)
+  np.testing.assert_allclose(below.mass, want.mass)
+  # Without spreads the riser is drawn as before (seeded runs unchanged).
+  plain = frontier_config(top_riser_jitter=0.02)
+  one = curriculum.sample_scene(plain, top, keys[0])
+  old = jp.maximum(curriculum.params(plain, top).riser + jax.random.uniform(
+      keys[0], (), minval=-0.02, maxval=0.0), 0.0)
+  assert float(one.riser) == float(old)
+  assert float(one.mass) == float(curriculum.params(plain, top).mass)

@@ -13,7 +13,9 @@ each measured in experiments/learnability.md:
   succeed, and each reset draws its level mostly at the lowest level not
   passed, so the env steps to the full stair do not grow with the env
   count (experiments/scale/); the run stops once the top level's training
-  success holds 0.97 for 5 iterations;
+  success holds 0.85 for 5 iterations (the top level holds its spread of
+  risers and passengers: the shipped ascent was at 0.87 there, and 1.000 of
+  200 at full difficulty, when its run ended);
 - the spline TG (the authors' code's alternative to the paper's sine: a
   gentler touch-down) and one shared frequency offset (per-leg noise drifts
   the trot's phases apart);
@@ -29,8 +31,12 @@ each measured in experiments/learnability.md:
   experiments/seat_active.md), and a fore-aft spring, 1 Hz, +-12 cm, whose
   actuator carries gravity's pull along it (experiments/seat_horizontal.md);
 - training only: a chair, passenger or trunk touch is penalised instead of
-  ending the episode (evaluation still counts it as a failure), and the top
-  level's riser jitter only goes down (the chair clears 12 cm, not 14);
+  ending the episode (evaluation still counts it as a failure);
+- the top level draws its riser from 10-16 cm and its passenger from 10-80
+  kg around the full difficulty's 12 cm and 57 kg, so the policy keeps the
+  taller risers and the lighter and heavier passengers it is judged on
+  (experiments/arrival/README.md: without the spread, the arrival policy
+  held 16 cm in 2 of 20 and 10 kg in 16 of 20);
 - PPO: a ~6.7 s discount horizon (gamma 0.997 at 50 Hz), rewards scaled to
   goal = +10, fall = -1, entropy 5e-3, initial action std 0.15, clipped
   normalised observations; for thousands of envs (the GPU layout, 8192)
@@ -84,7 +90,10 @@ def get_config():
   cur.promote_rate = 0.8
   cur.review_share = 0.05
   cur.ahead_share = 0.15
-  c.train.stop_top_success = 0.97
+  cur.top_riser_above = 0.04  # m: 10-16 cm at the top level
+  cur.top_mass_below = 47.0  # kg: 10-80 kg there
+  cur.top_mass_above = 23.0
+  c.train.stop_top_success = 0.85
   c.train.stop_iterations = 5
   ppo = c.ppo
   ppo.num_timesteps = 60_000_000  # a cap: the stop rule ends a run sooner
