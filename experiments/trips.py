@@ -97,7 +97,8 @@ def run_task(task: str, args, executor) -> tuple[list, list]:
       continue
     cfg = trip.TripConfig(
         task=task, spec=trip.trip_spec(riser=args.riser), seed=seed,
-        fps=10.0 if seed == 0 else 0.0, start_noise=tuple(args.start_noise),
+        fps=10.0 if seed == 0 and args.videos else 0.0,
+        start_noise=tuple(args.start_noise),
         settle_s=args.settle_s, env_overrides=overrides)
     todo.append((cfg, str(policy_dir)))
   job = executor_lib.Job(
@@ -185,7 +186,7 @@ def main():
   p.add_argument("--videos", type=lambda v: pathlib.Path(v) if v else None,
                  default=ROOT / "experiments" / "figures",
                  help="where seed 0's trip.mp4 is kept as trip_TASK.mp4"
-                 " (empty: not kept)")
+                 " (empty: no video is rendered)")
   executor_lib.add_flags(p)
   args = p.parse_args()
   tasks = args.task or ["ascent", "descent"]
