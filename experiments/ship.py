@@ -2,7 +2,8 @@
 
   python experiments/ship.py --run ascent=runs/cpu_ascent \
       --run descent=runs/cpu_descent [--force] [--cards-only] \
-      --episodes 200 --cell-episodes 50 \
+      [--staircases-only] --episodes 200 --cell-episodes 50 \
+      [--stair-episodes 40] \
       --workers 2 [--mjx-episodes 16] [--machine "2-core CPU, C MuJoCo"] \
       [--eval-override chair.tilt_leveling=True] \
       [--executor ray [--ray-address HOST:PORT] [--retries 2]]
@@ -13,7 +14,13 @@ evaluates it with
 `quadchair.evaluate` in C MuJoCo at full difficulty (the trained maximum
 riser, the far landing, the heaviest passenger) over `--episodes` seeds,
 then per riser (flat, 4, 8, 10, 12, 14, 16 cm) and per passenger (10,
-35, 57, 80 kg) over `--cell-episodes`, and writes the model card
+35, 57, 80 kg) over `--cell-episodes`, then on each staircase of
+`quadchair.stairs.EVALUATION_SET` (straight, L-shaped, spiral, steep and
+narrow flights, with their pitch) over `--stair-episodes`
+(`--staircases-only` runs only these for a shipped policy and adds them to
+its eval.json; with `--staircases-from GRID_DIR` it reads them from an
+evaluator grid of the same policy, e.g. experiments/stairs/grid.json's),
+and writes the model card
 (models/policies/TASK/README.md) and experiments/results.md from the
 evaluator's reports (also kept as JSON next to them). No number in either
 file is typed by hand: rerun this script to refresh them (`--cards-only`
@@ -36,6 +43,7 @@ import dataclasses
 import datetime
 import json
 import pathlib
+import re
 import shutil
 import subprocess
 import sys
@@ -48,6 +56,7 @@ sys.path.insert(0, str(ROOT))
 from quadchair import checkpoint  # pylint: disable=wrong-import-position
 from quadchair import compat  # pylint: disable=wrong-import-position
 from quadchair import executor as executor_lib  # pylint: disable=wrong-import-position
+from quadchair import stairs  # pylint: disable=wrong-import-position
 from quadchair.env import TASKS  # pylint: disable=wrong-import-position
 
 compat.import_mjx_quietly()
@@ -63,6 +72,16 @@ def _commit() -> str:
   out = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short",
                         "HEAD"], capture_output=True, text=True, check=False)
   return out.stdout.strip() or "?"
+
+
+def _exported(out: pathlib.Path) -> str | None:
+  """"COMMIT on DATE" from a shipped card: a rewritten card keeps when
+  and from which code the policy was exported."""
+  card = out / "README.md"
+  text = card.read_text() if card.is_file() else ""
+  found = re.search(r"Exported by experiments/ship.py at (\S+ on \S+);",
+                    text)
+  return found.group(1) if found else None
 
 
 def _wall_s(rows) -> float:
@@ -315,6 +334,7 @@ def export_and_evaluate(task, workdir, out, args, executor=None):
                           extra, executor, riser=r)[0]) for r in RISERS]
   masses = [(m, _evaluate(out, task, args.cell_episodes, args.workers,
                           extra, executor, mass=m)[0]) for m in MASSES]
+  staircases = evaluate_staircases(out, task, args, extra, executor)
   gap = None
   if args.mjx_episodes:  # the same seeds' episodes in MJX
     n = min(args.mjx_episodes, len(rows))
@@ -324,11 +344,71 @@ def export_and_evaluate(task, workdir, out, args, executor=None):
     cpu = np.array([r["success"] for r in rows[:n]])
     gap = evaluate.sampling_gap(cpu, mjx)
   reports = {"full": full, "risers": dict(risers), "masses": dict(masses),
-             "mjx_gap": gap, "training": train, "ci": ci_cell(risers),
+             "staircases": staircases, "mjx_gap": gap, "training": train,
+             "ci": ci_cell(risers),
              "eval_override": [list(kv) for kv in extra]}
   (out / "eval.json").write_text(json.dumps(reports, indent=1,
                                             default=float))
   return meta, start, reports
+
+
+def evaluate_staircases(out, task, args, extra=(), executor=None) -> dict:
+  """{name: report} on every staircase of the evaluation set."""
+  return {name: _evaluate(out, task, args.stair_episodes, args.workers,
+                          extra, executor, stairs=name)[0]
+          for name in stairs.EVALUATION_SET}
+
+
+def grid_staircases(grid_dir: pathlib.Path, task: str, out: pathlib.Path,
+                    extra) -> dict:
+  """{name: report} from an evaluator grid's cells (`--grid-dir`, e.g. of
+  experiments/stairs/grid.json) that ran this very policy (its weights'
+  digest), with its card's settings, on a staircase of the set."""
+  sha = checkpoint.fingerprint(checkpoint.load_policy(out)[1])
+  found = {}
+  for path in sorted((grid_dir / "cells").glob("*.json")):
+    report = json.loads(path.read_text())
+    key = report.get("cell_key") or {}
+    cell = key.get("cell", {})
+    if (cell.get("task") == task and key.get("policy_sha256") == sha
+        and cell.get("stairs") in stairs.EVALUATION_SET
+        and [tuple(kv) for kv in key.get("card_settings", [])]
+        == list(extra) and not report.get("failed_episodes")):
+      found[cell["stairs"]] = {k: v for k, v in report.items()
+                               if k not in ("rows", "cell_key")}
+  missing = [n for n in stairs.EVALUATION_SET if n not in found]
+  if missing:
+    raise ShipError(
+        f"{grid_dir}: no finished cell of {task}'s shipped policy on"
+        f" {', '.join(missing)}: run the grid (experiments/stairs/grid.json)"
+        " for this policy first")
+  return {n: found[n] for n in stairs.EVALUATION_SET}
+
+
+def add_staircases(task, out: pathlib.Path, args, executor=None) -> dict:
+  """The shipped policy's saved reports with its staircase cells, run now
+  or read from `--staircases-from`'s grid, written into its eval.json (the
+  other cells are kept)."""
+  reports = saved_reports(out)
+  extra = tuple(tuple(kv) for kv in reports["eval_override"])
+  reports["staircases"] = (
+      grid_staircases(args.staircases_from, task, out, extra)
+      if args.staircases_from else
+      evaluate_staircases(out, task, args, extra, executor))
+  (out / "eval.json").write_text(json.dumps(reports, indent=1,
+                                            default=float))
+  return reports
+
+
+def _staircase_label(name: str, r: dict) -> str:
+  """"spiral (10 x 16 cm, 50 cm treads, 17.7 deg)" from its report."""
+  st = r.get("staircase") or {}
+  if not st:
+    return name
+  return (f"{name} ({st['num_steps']} x {100 * st['riser']:.0f} cm,"
+          f" {100 * st['tread']:.0f} cm treads"
+          + (f", {100 * st['width']:.0f} cm wide" if "width" in st else "")
+          + f", {st['pitch_deg']:.1f} deg)")
 
 
 def saved_reports(out: pathlib.Path) -> dict:
@@ -344,15 +424,21 @@ def ship(task, workdir, args, executor=None) -> str:
   """Ships `workdir` as models/policies/TASK and writes its card; with
   --cards-only, rewrites the card from the shipped eval.json instead."""
   out = ROOT / "models" / "policies" / task
-  if args.cards_only:
+  if args.cards_only or args.staircases_only:
     meta = checkpoint.load_policy(out)[2]
     start, reports = meta.get("init_from"), saved_reports(out)
+    if args.staircases_only:
+      reports = add_staircases(task, out, args, executor)
   else:
     meta, start, reports = export_and_evaluate(task, workdir, out, args,
                                                executor)
   full, train, gap = reports["full"], reports["training"], reports["mjx_gap"]
+  exported = (_exported(out) if args.cards_only or args.staircases_only
+              else None) or (f"{_commit()} on"
+                             f" {datetime.date.today().isoformat()}")
   risers = list(reports["risers"].items())
   masses = list(reports["masses"].items())
+  staircases = list(reports.get("staircases", {}).items())
   extra = tuple(tuple(kv) for kv in reports["eval_override"])
   cfg = meta["config"]
   untrained = _untrained(cfg["env"], extra)
@@ -368,8 +454,7 @@ def ship(task, workdir, args, executor=None) -> str:
       f" env.backend={cfg['env'].get('backend')}, {cfg['ppo']['num_envs']}"
       f" envs) on {args.machine}: {train['env_steps']:,} env steps in"
       f" {train['wall_s'] / 3600:.1f} h of training. Exported by"
-      f" experiments/ship.py at {_commit()} on"
-      f" {datetime.date.today().isoformat()}; the full config is in"
+      f" experiments/ship.py at {exported}; the full config is in"
       " meta.json.",
       "",
       "Evaluated in C MuJoCo (`quadchair.evaluate`, deterministic actions,"
@@ -390,9 +475,17 @@ def ship(task, workdir, args, executor=None) -> str:
       "",
       comfort_targets(full),
   ]
+  if staircases:
+    lines += [
+        "", f"Per staircase ({task}; the riser, the tread along the walking"
+        " line and the pitch there; `python -m quadchair.evaluate"
+        f" models/policies/{task} --stairs NAME`):", "", HEADER,
+        *[_row(_staircase_label(n, rep), rep) for n, rep in staircases],
+    ]
   gone = lost([("full difficulty", full),
                *[(f"riser {r * 100:.0f} cm", rep) for r, rep in risers],
-               *[(f"passenger {m:.0f} kg", rep) for m, rep in masses]])
+               *[(f"passenger {m:.0f} kg", rep) for m, rep in masses],
+               *[(f"staircase {n}", rep) for n, rep in staircases]])
   if gone:
     lines += ["", gone]
   lines += ["", "Training curve (metrics.jsonl here; training episodes,"
@@ -411,6 +504,8 @@ def main():
                  help="TASK=WORKDIR, e.g. ascent=runs/cpu_ascent")
   p.add_argument("--episodes", type=int, default=200)
   p.add_argument("--cell-episodes", type=int, default=50)
+  p.add_argument("--stair-episodes", type=int, default=40,
+                 help="episodes on each staircase of the evaluation set")
   p.add_argument("--workers", type=int, default=2)
   p.add_argument("--mjx-episodes", type=int, default=0)
   p.add_argument("--machine", default="a 2-core CPU (C MuJoCo backend)")
@@ -427,11 +522,18 @@ def main():
                  help="no export or evaluation: rewrite each TASK's card and"
                  " results.md from its shipped eval.json (WORKDIR: the run"
                  " it was shipped from)")
+  p.add_argument("--staircases-only", action="store_true",
+                 help="evaluate only the staircase cells of each shipped"
+                 " TASK, add them to its eval.json and rewrite its card")
+  p.add_argument("--staircases-from", type=pathlib.Path, metavar="GRID_DIR",
+                 help="with --staircases-only: read the cells from this"
+                 " evaluator grid's results (the same policy's) instead")
   executor_lib.add_flags(p)
   args = p.parse_args()
   args.eval_override = tuple(args.eval_override)
   try:
-    check_targets(args.run, args.force or args.cards_only)
+    check_targets(args.run,
+                  args.force or args.cards_only or args.staircases_only)
     with executor_lib.from_args(args, args.workers) as ex:
       for item in args.run:
         task, workdir = item.split("=", 1)

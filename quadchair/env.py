@@ -147,6 +147,26 @@ def check_config(c) -> None:
   arrival.check(c.arrival, c.episode_length_s)
   chair.check(c.chair)
   gait.GaitParams.from_config(c.gait)
+  _check_stairs(c)
+
+
+def _check_stairs(c) -> None:
+  """The staircase must build, and its tallest riser (the curriculum's or
+  the staircase's own) lie within the legs' reach: the TG's swing apex plus
+  the residual."""
+  tallest = max(curriculum.max_riser(c.curriculum), c.stairs.riser)
+  reach = c.gait.height + c.gait.residual_scale
+  if tallest > reach + 1e-9:
+    raise ValueError(
+        f"a {tallest:g} m riser (env.curriculum.kick_max + top_riser_above,"
+        f" or env.stairs.riser) is above the legs' reach, env.gait.height +"
+        f" residual_scale = {reach:g} m: lower the riser")
+  try:
+    spec = scene.spec_from(c.stairs.to_dict())
+    spec.replace(riser=max(spec.riser, tallest),
+                 max_riser=max(spec.max_riser, tallest))
+  except stairs.StairError as e:
+    raise ValueError(f"env.stairs: {e}") from None
 
 
 class StairEnv:

@@ -43,6 +43,7 @@ import numpy as np
 
 from quadchair import comfort
 from quadchair import executor as executor_lib
+from quadchair import stairs
 from quadchair import suspension
 from quadchair import validation
 
@@ -86,6 +87,14 @@ class Scenario:
   start_xy: float | None = None  # m
   start_yaw_deg: float | None = None
   extra: tuple = ()  # (dotted key under env, raw value) pairs
+  # A named staircase (stairs.SCENES, e.g. "spiral") in place of the
+  # trained one, and its turning geometry: the L's risers before its
+  # landing, a spiral's plan angle per riser (deg) and annulus radii (m).
+  stairs: str | None = None
+  first_flight: int | None = None
+  step_angle: float | None = None
+  inner_radius: float | None = None
+  outer_radius: float | None = None
 
 
 def env_config(meta: dict, sc: Scenario):
@@ -113,6 +122,14 @@ def env_config(meta: dict, sc: Scenario):
   env.physics_model = "full"
   cur = env.curriculum
   cur.enabled = False
+  if sc.stairs is not None:
+    try:
+      named = stairs.scene_spec(sc.stairs)
+    except stairs.StairError as e:
+      raise EvalError(f"--stairs: {e}") from None
+    env.stairs = ml_collections.ConfigDict(dict(vars(named.replace(
+        max_riser=max(named.max_riser, env.stairs.max_riser)))))
+    cur.kick_max = named.riser  # the riser the boxes are raised to
   cur.top_riser_jitter = 0.0
   cur.top_riser_above = 0.0
   cur.top_mass_below = 0.0
@@ -131,6 +148,12 @@ def env_config(meta: dict, sc: Scenario):
     env.stairs.num_steps = int(sc.steps)
   if sc.width is not None:
     env.stairs.width = float(sc.width)
+  for field, value in (("first_flight", sc.first_flight),
+                       ("spiral_step_angle", sc.step_angle),
+                       ("spiral_inner_radius", sc.inner_radius),
+                       ("spiral_outer_radius", sc.outer_radius)):
+    if value is not None:
+      env.stairs[field] = type(env.stairs[field])(value)
   if sc.start_xy is not None:
     env.start.xy_noise = float(sc.start_xy)
   if sc.start_yaw_deg is not None:
@@ -162,11 +185,31 @@ def env_config(meta: dict, sc: Scenario):
   return env
 
 
+def staircase(env) -> dict:
+  """What the episodes climbed: the staircase's kind, geometry and pitch
+  along its walking line (deg), at the riser the boxes were raised to."""
+  spec = stairs.StairSpec(**env.stairs.to_dict())
+  riser = env.curriculum.kick_max
+  out = {"kind": spec.kind, "num_steps": spec.num_steps, "riser": riser,
+         "tread": round(stairs.walking_tread(spec), 4), "width": spec.width,
+         "pitch_deg": round(stairs.pitch_deg(spec, riser), 1)}
+  if spec.kind == "l_shaped":
+    out["first_flight"] = spec.first_flight
+  if spec.kind == "spiral":
+    out.update(step_angle_deg=spec.spiral_step_angle,
+               inner_radius=spec.spiral_inner_radius,
+               outer_radius=spec.spiral_outer_radius)
+    del out["width"]
+  return out
+
+
 def _check_numbers(sc: Scenario) -> None:
   """Finite scenario numbers, whole step counts, non-negative noise."""
   flags = (("riser", sc.riser), ("tread", sc.tread), ("width", sc.width),
            ("mass", sc.mass), ("start-noise", sc.start_xy),
-           ("start-noise", sc.start_yaw_deg))
+           ("start-noise", sc.start_yaw_deg), ("step-angle", sc.step_angle),
+           ("inner-radius", sc.inner_radius),
+           ("outer-radius", sc.outer_radius))
   for flag, value in flags:
     if value is not None and not (validation.is_number(value)
                                   and math.isfinite(value)):
@@ -175,6 +218,11 @@ def _check_numbers(sc: Scenario) -> None:
       isinstance(sc.steps, int) and not isinstance(sc.steps, bool)
       and sc.steps >= 1):
     raise EvalError(f"--steps {sc.steps}: give a whole number of risers >= 1")
+  if sc.first_flight is not None and not (
+      isinstance(sc.first_flight, int) and not isinstance(sc.first_flight,
+                                                          bool)):
+    raise EvalError(f"--first-flight {sc.first_flight}: give a whole number"
+                    " of risers")
   if min(sc.start_xy or 0, sc.start_yaw_deg or 0) < 0:
     raise EvalError("--start-noise: XY_M and YAW_DEG must be >= 0")
 
@@ -217,6 +265,7 @@ class Worker:
     networks, params, meta = checkpoint.load_policy(checkpoint_path)
     self.meta = meta
     cfg = env_config(meta, scenario)
+    self.staircase = staircase(cfg)
     self.sim = cpu_sim.CpuSim(cfg)
     sizes = {k: list(v) for k, v in self.sim.env.observation_size.items()}
     if sizes != meta["observation_size"] or (
@@ -502,6 +551,7 @@ def summarize(rows, scenario: Scenario, meta: dict) -> dict:
   return {
       "checkpoint_env_steps": meta.get("env_steps"),
       "scenario": dataclasses.asdict(scenario),
+      **({"staircase": meta["staircase"]} if "staircase" in meta else {}),
       "episodes": n,
       **({"failed_episodes": len(failed), "failures": failed} if failed
          else {}),
@@ -545,7 +595,10 @@ def table(report: dict) -> str:
     return fmt.format(v["mean"]) if v else "-"
 
   failures = report.get("failures", [])
+  where = report.get("staircase")
   lines = [
+      *([f"staircase           {_describe_staircase(where)}"] if where
+        else []),
       f"episodes            {report['episodes']}",
       *([f"FAILED episodes     {len(failures)}, not counted anywhere below"
          f" (seeds {', '.join(str(f['seed']) for f in failures)}: their"
@@ -595,6 +648,13 @@ def table(report: dict) -> str:
         f" episodes/min/core ({speed['decisions_per_s_per_core']:.0f}"
         " decisions/s/core)")
   return "\n".join(lines)
+
+
+def _describe_staircase(st: dict) -> str:
+  """"spiral, 10 x 16.0 cm risers on 50.3 cm treads, pitch 17.7 deg"."""
+  return (f"{st['kind']}, {st['num_steps']} x {100 * st['riser']:.1f} cm"
+          f" risers on {100 * st['tread']:.1f} cm treads, pitch"
+          f" {st['pitch_deg']:.1f} deg")
 
 
 def _strict(obj):
@@ -661,8 +721,8 @@ def run_episodes(path, scenario: Scenario, episodes: int, workers: int,
   bar.close()
   rows.sort(key=lambda r: r["seed"])
   failed.sort(key=lambda f: f["seed"])
-  return rows, ({**worker.meta, "failed_episodes": failed} if failed
-                else worker.meta)
+  meta = {**worker.meta, "staircase": worker.staircase}
+  return rows, ({**meta, "failed_episodes": failed} if failed else meta)
 
 
 def render_video(path, scenario: Scenario, seed: int, out: pathlib.Path,
@@ -774,7 +834,8 @@ def sampling_gap(cpu: np.ndarray, mjx: np.ndarray, z: float = 1.96) -> dict:
 # Grids
 # --------------------------------------------------------------------------
 
-GRID_AXES = ("task", "riser", "tread", "steps", "width", "mass", "seed")
+GRID_AXES = ("task", "stairs", "riser", "tread", "steps", "width", "mass",
+             "seed")
 
 
 def grid_cells(spec: dict):
@@ -853,7 +914,7 @@ def card_settings(path) -> tuple:
 def _cell_scenario(cell: dict, extra: tuple = ()) -> Scenario:
   return Scenario(cell["task"], cell.get("riser"), cell.get("tread"),
                   cell.get("steps"), cell.get("width"), cell.get("mass"),
-                  extra=extra)
+                  extra=extra, stairs=cell.get("stairs"))
 
 
 def _finished_cell(path: pathlib.Path, key: dict):
@@ -925,8 +986,10 @@ def _table_row(cell: dict, report: dict) -> dict:
   def mean(key):
     return (report.get(key) or {}).get("mean")
 
+  where = report.get("staircase") or {}
   return {
       **cell,
+      "pitch_deg": where.get("pitch_deg"),
       "episodes": report["episodes"],
       "success": round(report["success_rate"], 4),
       "ci95_lo": round(lo, 4),
@@ -1004,6 +1067,18 @@ def _parser() -> argparse.ArgumentParser:
                  help="number of risers (default: the trained staircase's)")
   p.add_argument("--width", type=float,
                  help="stair width in m (default: the trained staircase's)")
+  p.add_argument("--stairs", metavar="NAME",
+                 help="a named staircase in place of the trained one, at its"
+                 " own riser unless --riser: one of"
+                 f" {', '.join(sorted([*stairs.SCENES, *stairs.ALIASES]))}")
+  p.add_argument("--first-flight", type=int, metavar="N",
+                 help="l_shaped: risers before the landing")
+  p.add_argument("--step-angle", type=float, metavar="DEG",
+                 help="spiral: plan angle per riser")
+  p.add_argument("--inner-radius", type=float, metavar="M",
+                 help="spiral: the walking annulus's inner radius")
+  p.add_argument("--outer-radius", type=float, metavar="M",
+                 help="spiral: the walking annulus's outer radius")
   p.add_argument("--mass", type=float,
                  help="passenger mass in kg, (0, 200] (default: the"
                  " curriculum's maximum)")
@@ -1055,7 +1130,10 @@ def _scenario(args, extra) -> Scenario:
     except ValueError:
       raise EvalError("--start-noise wants XY_M,YAW_DEG, e.g. 0.15,10") from None
   return Scenario(args.task, args.riser, args.tread, args.steps, args.width,
-                  args.mass, xy, yaw, extra)
+                  args.mass, xy, yaw, extra, stairs=args.stairs,
+                  first_flight=args.first_flight, step_angle=args.step_angle,
+                  inner_radius=args.inner_radius,
+                  outer_radius=args.outer_radius)
 
 
 def main(argv=None) -> int:

@@ -151,7 +151,10 @@ class StairSpec:
     return dataclasses.replace(self, **kw)
 
 
-# Named scenes: the paper's public stair is the default.
+# Named scenes: the paper's public stair is the default ("straight" names
+# it too). The rest are the staircases the paper left open (its section 7:
+# "not complex stairs such as spiral stairs") and the steep and narrow
+# flights that commercial stair-climbers are rated for (issue 30).
 SCENES: dict[str, StairSpec] = {
     "stairs": StairSpec(),
     "flat": StairSpec(kind="flat"),
@@ -160,17 +163,44 @@ SCENES: dict[str, StairSpec] = {
         riser=0.23, tread=0.15, width=1.2, num_steps=12, floor_length=5.0
     ),
     "spiral": StairSpec(kind="spiral", num_steps=10, riser=0.16),
+    "spiral_12": StairSpec(kind="spiral", num_steps=10, riser=0.12),
+    "steep_18": StairSpec(riser=0.18, tread=0.28),
+    "steep_20": StairSpec(riser=0.20, tread=0.25),
+    "narrow": StairSpec(width=1.2),
 }
+ALIASES = {"straight": "stairs"}
+# The staircases every policy is judged on, both ways (the evaluator's
+# experiments/stairs/grid.json and the model cards).
+EVALUATION_SET = ("straight", "l_shaped", "spiral_12", "spiral", "steep_18",
+                  "steep_20", "narrow")
 
 
 def scene_spec(name: str) -> StairSpec:
   """Returns the named scene's spec; unknown names list the known ones."""
   try:
-    return SCENES[name]
+    return SCENES[ALIASES.get(name, name)]
   except KeyError:
+    known = sorted([*SCENES, *ALIASES])
     raise StairError(
-        f"unknown scene {name!r}: choose one of {', '.join(sorted(SCENES))}"
+        f"unknown scene {name!r}: choose one of {', '.join(known)}"
     ) from None
+
+
+def walking_tread(spec: StairSpec) -> float:
+  """Tread depth (m) along the walking line: a straight flight's tread, a
+  spiral's arc at the middle of its annulus."""
+  if spec.kind == "spiral":
+    mid = (spec.spiral_inner_radius + spec.spiral_outer_radius) / 2
+    return mid * math.radians(spec.spiral_step_angle)
+  return spec.tread
+
+
+def pitch_deg(spec: StairSpec, riser: float | None = None) -> float:
+  """The flight's pitch (deg) along its walking line; 0 on flat ground."""
+  if spec.kind == "flat":
+    return 0.0
+  rise = spec.riser if riser is None else riser
+  return math.degrees(math.atan2(rise, walking_tread(spec)))
 
 
 @dataclasses.dataclass(frozen=True)

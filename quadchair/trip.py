@@ -1,7 +1,8 @@
 """The whole trip in CPU MuJoCo: drive, find the stairs, climb, drive on.
 
   python -m quadchair.trip --task ascent --policy models/policies/ascent \\
-      --out runs/trip_ascent [--seed 0] [--mass 57] [--riser 0.12] \\
+      --out runs/trip_ascent [--seed 0] [--mass 57] [--stairs straight] \\
+      [--riser 0.12] \\
       [--climb-goal-index I] [--fps 10] [--no-video] [--set KEY=VALUE ...]
       [--no-card-settings]
 
@@ -158,6 +159,26 @@ class TripError(ValueError):
   """Bad trip input (task, passenger, policy...); says what to change."""
 
 
+def named_trip_spec(name: str, riser: float | None = None
+                    ) -> stairs.StairSpec:
+  """A named staircase (stairs.SCENES) between the trip's corridor and long
+  landing, at its own riser unless `riser` (m). The trip's drive and stair
+  finder follow a straight corridor, so only straight flights qualify."""
+  spec = stairs.scene_spec(name)
+  if spec.kind != "straight":
+    raise TripError(
+        f"--stairs {name}: the trip drives straight flights only (a"
+        f" {spec.kind} staircase needs a turning drive and stair finder);"
+        f" evaluate the climb with python -m quadchair.evaluate --stairs"
+        f" {name}")
+  fields = {k: v for k, v in vars(spec).items()
+            if k not in ("floor_length", "landing_length")}
+  if riser is not None:
+    fields["riser"] = riser
+    fields["max_riser"] = max(spec.max_riser, riser)
+  return trip_spec(**fields)
+
+
 @dataclasses.dataclass(frozen=True)
 class TripConfig:
   """What to run. Lengths in m, mass in kg; checked on construction."""
@@ -223,6 +244,10 @@ def env_config(task: str, spec: stairs.StairSpec, base=None,
   c.stairs.max_riser = max(c.stairs.max_riser,
                            curriculum.max_riser(c.curriculum)
                            + c.curriculum.top_riser_jitter)
+  try:
+    env_lib.check_config(c)
+  except ValueError as e:
+    raise TripError(str(e)) from None
   return c
 
 
@@ -1214,8 +1239,13 @@ def main(argv=None):
   p.add_argument("--seed", type=int, default=0, help="(default: 0)")
   p.add_argument("--mass", type=float, default=57.0,
                  help="passenger (kg), in (0, 200] (default: 57)")
-  p.add_argument("--riser", type=float, default=0.12,
-                 help="riser (m) (default: 0.12)")
+  p.add_argument("--stairs", default="straight", metavar="NAME",
+                 help="a named straight flight: straight (the paper's),"
+                 " steep_18, steep_20, narrow or domestic (default:"
+                 " straight)")
+  p.add_argument("--riser", type=float, default=None,
+                 help="riser (m) (default: the staircase's, 0.12 for"
+                 " straight)")
   p.add_argument("--climb-goal-index", type=int, default=None,
                  help="the env's goal distance index for the climb"
                  " (default: the last, 7 m)")
@@ -1240,7 +1270,8 @@ def main(argv=None):
       sets.append((key, value))
     card = () if args.no_card_settings else evaluate.card_settings(
         args.policy)
-    cfg = TripConfig(task=args.task, spec=trip_spec(riser=args.riser),
+    cfg = TripConfig(task=args.task,
+                     spec=named_trip_spec(args.stairs, args.riser),
                      mass=args.mass, seed=args.seed,
                      climb_goal_index=args.climb_goal_index,
                      fps=0.0 if args.no_video else args.fps,

@@ -252,7 +252,8 @@ def test_two_workers_on_a_bad_staircase_fail_fast(zero_policy):
        "--no-progress"],
       capture_output=True, text=True, timeout=120, check=False)
   err = proc.stderr.strip().splitlines()
-  assert proc.returncode == 2 and err[-1].startswith("error: tread=0.01"), err
+  assert proc.returncode == 2 and err[-1].startswith(
+      "error: env.stairs: tread=0.01"), err
 
 
 def test_a_failing_worker_process_raises_instead_of_respawning(
@@ -281,6 +282,9 @@ def test_a_failing_worker_process_raises_instead_of_respawning(
         ({"checkpoint": "CK", "axes": {"task": ["ascent"],
                                        "riser": [0.0, float("nan")]}},
          "--riser nan: must be a finite number"),
+        ({"checkpoint": "CK", "axes": {"task": ["ascent"],
+                                       "stairs": ["straight", "helix"]}},
+         "--stairs: unknown scene 'helix'"),
         ([1, 2], "give a JSON object"),
     ],
 )
@@ -397,3 +401,66 @@ def test_the_seat_slides_travel_is_reported(zero_policy, reports):
   assert 0.0 < r["seat_on_stops_s"] <= r["time_s"]
   report = evaluate.summarize(rows, sprung, meta)
   assert "s on the stops" in evaluate.table(report)
+
+
+def test_a_named_staircase_replaces_the_trained_one(zero_policy, reports):
+  from quadchair import checkpoint  # pylint: disable=import-outside-toplevel
+
+  meta = checkpoint.load_policy(zero_policy)[2]
+  spiral = evaluate.env_config(meta, evaluate.Scenario("ascent",
+                                                       stairs="spiral"))
+  assert spiral.stairs.kind == "spiral"
+  assert spiral.curriculum.kick_max == pytest.approx(0.16)  # its own riser
+  where = evaluate.staircase(spiral)
+  tread = 1.2 * math.radians(24.0)  # the arc at the annulus's middle
+  assert where["tread"] == pytest.approx(tread, abs=1e-4)
+  assert where["pitch_deg"] == pytest.approx(
+      math.degrees(math.atan2(0.16, tread)), abs=0.05)
+  steep = evaluate.env_config(meta, evaluate.Scenario(
+      "ascent", stairs="steep_18", riser=0.10))
+  assert steep.curriculum.kick_max == pytest.approx(0.10)  # --riser wins
+  assert evaluate.staircase(steep)["pitch_deg"] == pytest.approx(
+      math.degrees(math.atan2(0.10, 0.28)), abs=0.05)
+  turn = evaluate.env_config(meta, evaluate.Scenario(
+      "ascent", stairs="l_shaped", first_flight=3))
+  assert (turn.stairs.kind, turn.stairs.first_flight) == ("l_shaped", 3)
+  # Every report says what was climbed.
+  _, ran = reports["stairs"]
+  assert ran["staircase"]["kind"] == "straight"
+  assert ran["staircase"]["pitch_deg"] == pytest.approx(21.8, abs=0.05)
+
+
+@pytest.mark.parametrize("changes, message", [
+    (dict(stairs="helix"), "--stairs: unknown scene 'helix'"),
+    (dict(stairs="spiral", inner_radius=1.5),
+     "env.stairs: spiral annulus narrower than the robot"),
+    (dict(stairs="spiral", step_angle=40.0), "env.stairs: spiral turns too"),
+    (dict(stairs="l_shaped", first_flight=10),
+     "env.stairs: first_flight=10 must lie in"),
+    (dict(riser=0.31), "above the legs' reach"),
+])
+def test_a_staircase_that_cannot_be_built_or_walked_is_one_line(
+    zero_policy, changes, message):
+  from quadchair import checkpoint  # pylint: disable=import-outside-toplevel
+
+  meta = checkpoint.load_policy(zero_policy)[2]
+  with pytest.raises(evaluate.EvalError, match=message) as e:
+    evaluate.env_config(meta, evaluate.Scenario("ascent", **changes))
+  assert "\n" not in str(e.value)
+
+
+def test_the_shipped_staircase_grid_covers_the_set_both_ways():
+  import pathlib  # pylint: disable=import-outside-toplevel
+
+  from quadchair import checkpoint  # pylint: disable=import-outside-toplevel
+
+  root = pathlib.Path(__file__).resolve().parent.parent
+  spec = json.loads((root / "experiments/stairs/grid.json").read_text())
+  cells = [c for _, c in evaluate.grid_cells(spec)]
+  assert {(c["task"], c["stairs"]) for c in cells} == {
+      (t, n) for t in ("ascent", "descent") for n in stairs.EVALUATION_SET}
+  for c in cells:  # each builds for its shipped policy, before any episode
+    policy = root / spec["checkpoint"][c["task"]]
+    meta = checkpoint.load_policy(policy)[2]
+    env = evaluate.env_config(meta, evaluate._cell_scenario(c))  # pylint: disable=protected-access
+    assert env.stairs.kind == stairs.scene_spec(c["stairs"]).kind

@@ -55,3 +55,33 @@ def test_a_shipped_policy_is_replaced_only_with_force(zero_policy):
     ship.check_targets([f"stairs={zero_policy}"], force=True)
   with pytest.raises(ship.checkpoint.CheckpointError, match="does not exist"):
     ship.check_targets(["ascent=no/such/run"], force=True)
+
+
+def test_staircase_cells_come_only_from_the_same_policys_grid(zero_policy,
+                                                              tmp_path):
+  sha = ship.checkpoint.fingerprint(
+      ship.checkpoint.load_policy(zero_policy)[1])
+  cells = tmp_path / "cells"
+  cells.mkdir()
+
+  def cell(name, digest, success):
+    key = {"policy_sha256": digest, "card_settings": [],
+           "cell": {"task": "ascent", "stairs": name}}
+    (cells / f"{name}_{digest[:4]}.json").write_text(ship.json.dumps(
+        {"cell_key": key, "success_rate": success, "rows": [1, 2]}))
+
+  names = ship.stairs.EVALUATION_SET
+  for name in names[:-1]:
+    cell(name, sha, 1.0)
+    cell(name, "0" * 64, 0.0)  # another policy's cells are not its own
+  with pytest.raises(ship.ShipError, match=f"on {names[-1]}: run the grid"):
+    ship.grid_staircases(tmp_path, "ascent", zero_policy, ())
+  cell(names[-1], sha, 0.5)
+  got = ship.grid_staircases(tmp_path, "ascent", zero_policy, ())
+  assert list(got) == list(names)
+  assert [r["success_rate"] for r in got.values()] == [1.0] * 6 + [0.5]
+  assert "rows" not in got[names[0]] and "cell_key" not in got[names[0]]
+  # Cells made with other card settings are another system.
+  with pytest.raises(ship.ShipError, match="no finished cell"):
+    ship.grid_staircases(tmp_path, "ascent", zero_policy,
+                         (("chair.recline", "0.2"),))

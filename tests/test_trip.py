@@ -206,6 +206,16 @@ def test_start_noise_moves_the_start_by_seed():
   assert max(abs(y1), abs(y2)) <= 0.1 + 0.02
 
 
+def test_a_named_straight_flight_keeps_the_trips_corridors():
+  steep = trip.named_trip_spec("steep_18")
+  assert (steep.riser, steep.tread) == (0.18, 0.28)
+  assert steep.floor_length == trip.trip_spec().floor_length
+  assert trip.named_trip_spec("straight") == trip.trip_spec()
+  assert trip.named_trip_spec("narrow", riser=0.1).width == 1.2
+  with pytest.raises(trip.TripError, match="straight flights only"):
+    trip.named_trip_spec("l_shaped")
+
+
 def test_bad_start_noise_is_refused():
   with pytest.raises(trip.TripError, match="start_noise"):
     trip.TripConfig(start_noise=(math.nan, 0.0, 0.0))
@@ -359,6 +369,10 @@ def test_cli_descent_runs_every_phase_backwards(cli_descent):
          "--set 'chair.suspension.fore_aft': give KEY=VALUE"),
         (["--set", "chair.suspension.fore_aft=1"],
          "unknown config key 'env.chair.suspension.fore_aft'"),
+        (["--stairs", "spiral"], "the trip drives straight flights only"),
+        (["--stairs", "atrium"], "unknown scene 'atrium'"),
+        (["--stairs", "steep_20", "--riser", "0.4", "--no-video"],
+         "above the legs' reach"),
     ],
 )
 def test_cli_bad_numbers_are_one_line(zero_policy, tmp_path, capsys, argv,
