@@ -76,11 +76,20 @@ def _commit() -> str:
 
 def _exported(out: pathlib.Path) -> str | None:
   """"COMMIT on DATE" from a shipped card: a rewritten card keeps when
-  and from which code the policy was exported."""
+  and from which code the policy was exported (and `_card_machine`, where
+  it was trained)."""
   card = out / "README.md"
   text = card.read_text() if card.is_file() else ""
   found = re.search(r"Exported by experiments/ship.py at (\S+ on \S+);",
                     text)
+  return found.group(1) if found else None
+
+
+def _card_machine(out: pathlib.Path) -> str | None:
+  """The machine a shipped card says the policy was trained on."""
+  card = out / "README.md"
+  text = card.read_text() if card.is_file() else ""
+  found = re.search(r" envs\) on (.+?): [\d,]+ env steps in", text)
   return found.group(1) if found else None
 
 
@@ -433,9 +442,10 @@ def ship(task, workdir, args, executor=None) -> str:
     meta, start, reports = export_and_evaluate(task, workdir, out, args,
                                                executor)
   full, train, gap = reports["full"], reports["training"], reports["mjx_gap"]
-  exported = (_exported(out) if args.cards_only or args.staircases_only
-              else None) or (f"{_commit()} on"
-                             f" {datetime.date.today().isoformat()}")
+  rewrite = args.cards_only or args.staircases_only
+  exported = (_exported(out) if rewrite else None) or (
+      f"{_commit()} on {datetime.date.today().isoformat()}")
+  machine = (_card_machine(out) if rewrite else None) or args.machine
   risers = list(reports["risers"].items())
   masses = list(reports["masses"].items())
   staircases = list(reports.get("staircases", {}).items())
@@ -452,7 +462,7 @@ def ship(task, workdir, args, executor=None) -> str:
        f"Trained with `python -m quadchair.train --config={cfg['name']}`")
       + f" ({cfg['env']['reward']['preset']} reward preset,"
       f" env.backend={cfg['env'].get('backend')}, {cfg['ppo']['num_envs']}"
-      f" envs) on {args.machine}: {train['env_steps']:,} env steps in"
+      f" envs) on {machine}: {train['env_steps']:,} env steps in"
       f" {train['wall_s'] / 3600:.1f} h of training. Exported by"
       f" experiments/ship.py at {exported}; the full config is in"
       " meta.json.",
