@@ -215,8 +215,8 @@ def main():
           f" +-{yaw:g} deg of yaw of the nominal start; the post-climb TG"
           f" ramp-down takes {args.settle_s:g} s (the trip's default is"
           f" {trip.SETTLE_S:g} s;"
-          " experiments/trips_settle_1s.md holds the same ascent trips with"
-          " the earlier 1 s).\n\n"
+          " experiments/archive/trips_settle_1s.md holds the same ascent"
+          " trips with the earlier 1 s).\n\n"
           + "\n\n".join(task_table(t, by_task[t], args.riser, lost[t])
                         for t in tasks) + "\n")
   args.md.write_text(text)

@@ -13,28 +13,28 @@ step-by-step rocking.
 leaves: the unfiltered pitch less the arm's measured angle, so the filter's
 lag, the arm servo's lag under the passenger's load (up to 4.5 deg), the
 rocking and a nose-down trunk (which the arm, 0..45 deg, cannot follow) tilt
-the seat instead (experiments/seat_level.md: 3-4 deg peak on the flight,
-against 9-10 with the arm alone). The seat's nose-up pitch in its own frame
-is s (pitch - arm) - tilt, s = +1 facing forwards and -1 turned for descent
-(checked in C MuJoCo by tests/test_chair.py), so the tilt target is
-s (pitch - arm) - recline, clipped to the joint's 0..45 deg back.
+the seat instead (experiments/seat_level/README.md: 3-4 deg peak on the
+flight, against 9-10 with the arm alone). The seat's nose-up pitch in its
+own frame is s (pitch - arm) - tilt, s = +1 facing forwards and -1 turned
+for descent (checked in C MuJoCo by tests/test_chair.py), so the tilt
+target is s (pitch - arm) - recline, clipped to the joint's 0..45 deg back.
 
 While walking the seat may also recline (`recline`, the seat-tilt joint
 tilting it back): that lifts the footrest and the passenger's feet, which
 sit 0.25 m above the ground 0.35 m ahead of the front toes, over the treads
 of the first steps, before the trunk has pitched with the flight
-(experiments/learnability.md); 0 keeps the paper's level seat.
+(experiments/learnability/README.md); 0 keeps the paper's level seat.
 
 `tilt_skyhook` (ours, issue 18) makes the tilt servo a skyhook: it damps
 the seat's pitch rate in the world instead of the joint's. A position servo
 with the joint's damping d, tracking a target from the trunk's pose, pushes
 the seat with d times the carrier's pitch rate (trunk gyro + arm encoder),
-which is how the trot's pitching reached the seat (experiments/
-seat_active.md). Adding (d h + c (h - tilt rate)) / kp to the target, h the
-tilt rate that would hold the seat still in the world, cancels that, so the
-joint's damping and c both damp the seat's own world rate; the stiffness
-stays kp about the levelled posture. `feedback` reads what it needs from MJX or C MuJoCo
-data alike.
+which is how the trot's pitching reached the seat
+(experiments/seat_active/README.md). Adding (d h + c (h - tilt rate)) / kp
+to the target, h the tilt rate that would hold the seat still in the world,
+cancels that, so the joint's damping and c both damp the seat's own world
+rate; the stiffness stays kp about the levelled posture. `feedback` reads
+what it needs from MJX or C MuJoCo data alike.
 
 `suspension` (ours, issue 18) puts the seat on a soft, levelled spring
 and, where configured, on fore-aft and lateral springs

@@ -6,8 +6,8 @@ together to their maxima while the kick stays minimal (levels 0 ..
 `distance_levels - 1`), then only the kick rises (the remaining levels). At
 the top level the riser is drawn from [maximum - jitter, maximum] so the
 final policy is not tuned to a single staircase without training on risers
-its chair cannot clear (experiments/learnability.md); `top_riser_above` and
-`top_mass_below` / `top_mass_above` widen that draw past the full
+its chair cannot clear (experiments/learnability/README.md); `top_riser_above`
+and `top_mass_below` / `top_mass_above` widen that draw past the full
 difficulty, for a policy that must keep taller risers and lighter or heavier
 passengers (experiments/arrival/).
 

@@ -67,7 +67,7 @@ def default_config(task: str = "ascent") -> ml_collections.ConfigDict:
   c.ctrl_dt = 0.02  # s, policy decision period (the action is held)
   # s, TG + IK + PD target update period: every physics step (200 Hz). At
   # 50 Hz the PD targets jump every 20 ms and the open-loop trot falls 2.5x
-  # sooner (experiments/gait_stability.md).
+  # sooner (experiments/gait_stability/README.md).
   c.tg_dt = 0.005
   c.sim_dt = 0.005  # s, physics step
   c.episode_length_s = 40.0  # s, the paper's time limit
@@ -86,7 +86,7 @@ def default_config(task: str = "ascent") -> ml_collections.ConfigDict:
   # First-order low-pass time constant (s) of the foot residuals between
   # TG updates; 0 applies each decision's residuals at once (a step).
   # 0.05 s lets exploration noise (std 0.25) survive 4x longer than steps
-  # do (experiments/gait_stability.md) and still settles in 0.15 s.
+  # do (experiments/gait_stability/README.md) and still settles in 0.15 s.
   c.residual_filter_s = 0.05
   # Physics: "mjx" (MJX, for GPUs), "mujoco" (C MuJoCo on a thread pool,
   # called from the jitted step: the fast choice on a CPU) or "auto" (MJX

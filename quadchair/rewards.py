@@ -22,7 +22,7 @@ Wk-weighted vertical acceleration, estimated per decision: a second
 difference of the seat's position (`seat_vertical_acc`) through the
 streaming Wk filter (`comfort.wk_filter_step`); its mean over an episode
 is the square of a seat a_w z, 0.86-0.92 of the one the evaluator measures
-offline on the open-loop gaits (experiments/comfort_reward.md).
+offline on the open-loop gaits (experiments/comfort_reward/README.md).
 """
 
 import jax.numpy as jp
@@ -58,7 +58,8 @@ def default_config(preset: str = "paper") -> ml_collections.ConfigDict:
   # presets use it where they let touches go on instead of ending episodes.
   scales.touch = 0.0
   # per (m/s^2)^2 s of Wk-weighted seat vertical acceleration; zero in both
-  # presets (a training preset sets it, see experiments/comfort_reward.md).
+  # presets (a training preset sets it, see
+  # experiments/comfort_reward/README.md).
   scales.comfort = 0.0
   c.scales = scales
   # Trunk pitch (rad) the upright term leaves free: stairs need the trunk to

@@ -5,7 +5,7 @@ and a seat bolted to the chair passes all of it to the passenger (a_w z
 8-11 m/s^2 with the shipped policies). A seat on a spring whose natural
 frequency lies well below that band passes little of it: the suspension of
 a truck or tractor seat, and the passive form of the ideal lift bounded in
-experiments/seat_lift.md.
+experiments/seat_lift/README.md.
 
 Model (`add_to_spec`, at load time, only where `enabled`; without it the
 model is the MJCF's own): a slide joint `chair_suspension` first in the
@@ -16,40 +16,40 @@ raised by the stroke, so at full compression it sits where the MJCF puts
 it, just above the chair's yaw disc. The joint is a spring-damper, stiffness
 k = m0 (2 pi f)^2 and damping 2 zeta m0 (2 pi f) for the MJCF's sprung mass
 m0 (65 kg with the 57 kg passenger), with end stops `stroke` below and
-`rebound_stroke` above mid stroke (experiments/seat_stroke.md). A force
-actuator beside it (`leveling_force`) carries the sprung weight along the
+`rebound_stroke` above mid stroke (experiments/seat_stroke/README.md). A
+force actuator beside it (`leveling_force`) carries the sprung weight along the
 slide, so the spring sits at mid stroke for any passenger: an air spring
 whose pressure is set for the load, as seat suspensions level. It acts
 between seat and chair, so the robot carries the passenger's weight as
 before; only the dynamic part is filtered.
 
-`skyhook` (> 0) makes the actuator active (experiments/seat_active.md): it
-also cancels the passive damper (+ c_p times the slide's rate) and damps
-the seat's own vertical velocity in the world instead, the skyhook damper
-of active seat and vehicle suspensions (Karnopp 1974), which damps the
-resonance without passing the chair's fast motion on as a relative damper
-does. The velocity is the seat height's rate, high-passed at
-`skyhook_hp_hz` so the flight's steady climb or drop is not resisted. The
-passive damper stays in the model: with the actuator off it is a passive
-suspension.
+`skyhook` (> 0) makes the actuator active (experiments/seat_active/README.md):
+it also cancels the passive damper (+ c_p times the slide's rate) and damps the
+seat's own vertical velocity in the world instead, the skyhook damper of active
+seat and vehicle suspensions (Karnopp 1974), which damps the resonance without
+passing the chair's fast motion on as a relative damper does. The velocity is
+the seat height's rate, high-passed at `skyhook_hp_hz` so the flight's steady
+climb or drop is not resisted. The passive damper stays in the model: with the
+actuator off it is a passive suspension.
 
 `fore_aft_hz` / `lateral_hz` (> 0) add the seat's horizontal isolation
-(experiments/seat_horizontal.md): a slide along the chair-yaw frame's x / y
-before the vertical one, a passive spring-damper at that natural frequency
-(`horizontal_damping_ratio`, end stops at +-`horizontal_stroke`), and a
-force actuator that cancels gravity's pull along it (`horizontal_force`;
-the trunk's pitch and roll tilt the slide, and without it the seat would
-slide downhill); `horizontal_follow_hz` also feeds the chair's
-low-passed acceleration forward, so the seat follows the robot's speed
-changes. The trot's surge (3-4 Hz) passes little through a 1 Hz spring;
-the speed changes within a stride (0.5-2 Hz, where Wd weighs most) pass,
-and at 0.5 Hz they run the seat into its stops. The lateral spring makes
-the seat's sway worse (the seat rolls with the chair whatever slides
-under it). The presets: fore-aft 1 Hz, +-12 cm, no lateral, no follow.
+(experiments/seat_horizontal/README.md): a slide along the chair-yaw
+frame's x / y before the vertical one, a passive spring-damper at that
+natural frequency (`horizontal_damping_ratio`, end stops at
++-`horizontal_stroke`), and a force actuator that cancels gravity's pull
+along it (`horizontal_force`; the trunk's pitch and roll tilt the slide,
+and without it the seat would slide downhill); `horizontal_follow_hz` also
+feeds the chair's low-passed acceleration forward, so the seat follows the
+robot's speed changes. The trot's surge (3-4 Hz) passes little through a
+1 Hz spring; the speed changes within a stride (0.5-2 Hz, where Wd weighs
+most) pass, and at 0.5 Hz they run the seat into its stops. The lateral
+spring makes the seat's sway worse (the seat rolls with the chair whatever
+slides under it). The presets: fore-aft 1 Hz, +-12 cm, no lateral, no
+follow.
 
 Earlier prototypes with a stiff servo tracking a low-passed height
-(experiments/seat_lift_prototype_{1,2}.patch) fought the chair arm's
-servo; a spring with no servo in the loop cannot.
+(experiments/seat_lift/seat_lift_prototype_{1,2}.patch) fought the chair
+arm's servo; a spring with no servo in the loop cannot.
 """
 
 import math

@@ -132,7 +132,8 @@ MAP_MARGIN = 0.2  # m, map fallback begins this before the braking point
 # s, TG amplitude ramp-down after the climb (stepping to a stop), from the
 # env's arrival fade: the climb now ends standing in the goal (issue 29),
 # the fade near 0; before, the ascent policy arrived at 1-2 m/s and a 1 s
-# ramp from full amplitude tipped it over (experiments/trips_settle_1s.md).
+# ramp from full amplitude tipped it over
+# (experiments/archive/trips_settle_1s.md).
 SETTLE_S = 2.0
 REST_S = 0.5  # s of stillness after each transition
 STOP_HOLD_S = 1.0  # s the legs hold their targets after a supervisor stop

@@ -20,8 +20,8 @@ time from the same MJCF with `mujoco.MjSpec` (never a hand-kept copy):
   model's (Newton, 4 iterations, 8 line-search iterations, joint limits
   on): it matches a converged solve, while 2 iterations change single
   steps' toe forces by 560 N at the 99th percentile and turning the limits
-  off by 20 N; a looser tolerance changes no step (experiments/
-  variant.md).
+  off by 20 N; a looser tolerance changes no step
+  (experiments/variant/README.md).
 
 The full model stays what evaluation, the trip and rendering simulate.
 `Layout` maps the variant's qpos, qvel and ctrl to the full model's by
@@ -43,22 +43,22 @@ MODELS = ("full", "training")
 # (steering) joints flex under stance loads and the wheels roll on step
 # edges; welding them and the seat's yaw moved the trunk 20 mm in ascent's
 # first 0.5 s and raised descent's mean toe force by 12 %
-# (experiments/variant.md).
+# (experiments/variant/README.md).
 # Joints always simulated: the chair rule moves the arm (and, in descent,
 # the slider), the slider rests on its joint limit, whose compliance
 # carries the passenger's fore-aft load, and the seat's yaw servo yields to
 # the trunk's yaw: welding it moved ascent's trunk 11 mm in the first 0.5 s,
-# against 0.1 mm with it simulated (experiments/variant.md).
+# against 0.1 mm with it simulated (experiments/variant/README.md).
 KEEP = ("chair_arm", "chair_slider", "chair_yaw")
 # rad or m: a chair joint starting this close to its held target is held
 # (the home keyframe is written with 6 significant digits).
 START_TOLERANCE = 1e-5
 # The geoms that collide with the scene: the toes, and the wheels and the
 # shanks, which open-loop walking drags over the floor and the treads in
-# swing and on step edges (experiments/variant.md).
+# swing and on step edges (experiments/variant/README.md).
 COLLIDERS = (constants.TOE_GEOMS + constants.WHEEL_GEOMS
              + constants.SHANK_GEOMS)
-# MJX contact slots (the most penetrating kept; experiments/variant.md).
+# MJX contact slots (the most penetrating kept; experiments/variant/README.md).
 MAX_CONTACTS = 10
 SENSOR_SETS = ("toe", "none")  # C MuJoCo reads the toe sensors; MJX none
 

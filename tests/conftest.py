@@ -29,11 +29,18 @@ PER_ITER = 4 * 2 * 8  # env steps per iteration: batch * minibatches * unroll
 
 
 def load_experiment(name: str):
-  """experiments/NAME.py imported as a module (the scripts are no package)."""
+  """experiments/NAME.py imported as a module (the scripts are no package).
+
+  NAME is the script's path under experiments/ without `.py`: "ship" and
+  "trips" for the tools, "STUDY/SCRIPT" for a study's script, e.g.
+  "learnability/learnability". The module is named after the script.
+  """
   from quadchair import constants  # pylint: disable=import-outside-toplevel
 
   path = constants.REPO_ROOT / "experiments" / f"{name}.py"
-  spec = importlib.util.spec_from_file_location(name, path)
+  if not path.is_file():
+    raise FileNotFoundError(f"no experiment script {path}")
+  spec = importlib.util.spec_from_file_location(path.stem, path)
   module = importlib.util.module_from_spec(spec)
   spec.loader.exec_module(module)
   return module

@@ -268,7 +268,8 @@ def test_trips_keep_what_comes_back_and_name_the_lost(zero_policy, tmp_path):
   shutil.copytree(zero_policy, tmp_path / "policies" / "ascent")
   args = argparse.Namespace(
       policies=tmp_path / "policies", out=tmp_path / "out", trips=3,
-      riser=0.12, start_noise=(0.3, 0.1, 5.0), settle_s=2.0)
+      riser=0.12, start_noise=(0.3, 0.1, 5.0), settle_s=2.0,
+      videos=tmp_path / "figures")
   ex = _Canned(lost={1})
   reports, lost = trips.run_task("ascent", args, ex)
   assert [r["seed"] for r in reports] == [0, 2] and lost == [1]

@@ -1,4 +1,5 @@
-"""experiments/learnability.py measures what it says, on tiny settings.
+"""experiments/learnability/learnability.py measures what it says, on tiny
+settings.
 
 The script is a measurement tool over the package's own functions: these
 tests check that its geometry agrees with env.touching, that its clearance
@@ -13,7 +14,7 @@ import pytest
 from quadchair import config
 from quadchair import curriculum
 
-learn = load_experiment("learnability")
+learn = load_experiment("learnability/learnability")
 
 
 @pytest.fixture(scope="module")

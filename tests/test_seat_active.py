@@ -1,6 +1,7 @@
 """The active seat (chair.tilt_skyhook, chair.suspension.skyhook): on the
-rig of experiments/seat_active.py (C MuJoCo, 5 ms) it isolates the seat from
-its mount's pitching and heave, and it does not sag on a steady climb."""
+rig of experiments/seat_active/seat_active.py (C MuJoCo, 5 ms) it isolates
+the seat from its mount's pitching and heave, and it does not sag on a
+steady climb."""
 
 import math
 
@@ -12,7 +13,7 @@ from conftest import load_experiment
 from quadchair import chair
 from quadchair import suspension
 
-seat_active = load_experiment("seat_active")
+seat_active = load_experiment("seat_active/seat_active")
 
 
 @pytest.mark.parametrize("hz", [2.5, 5.0])

@@ -1,4 +1,5 @@
-"""experiments/seat_lift_bound.py's ideal lift is the filter it says."""
+"""experiments/seat_lift/seat_lift_bound.py's ideal lift is the filter it
+says."""
 
 import math
 
@@ -7,7 +8,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
-bound = load_experiment("seat_lift_bound")
+bound = load_experiment("seat_lift/seat_lift_bound")
 FS = 200.0  # Hz, the physics rate the evaluator records at
 
 

@@ -16,7 +16,8 @@ from quadchair import scene
 from quadchair import suspension
 from quadchair import variant
 
-rig_accelerations = load_experiment("seat_suspension").rig_accelerations
+rig_accelerations = load_experiment(
+    "seat_suspension/seat_suspension").rig_accelerations
 
 
 @pytest.mark.parametrize("hz", [2.5, 5.0])

@@ -1,18 +1,18 @@
 """What fine-tuning for comfort does to a training run (issue 18).
 
-  python experiments/comfort_finetune.py runs/ftA_ascent runs/ftB_ascent \
-      --since 10649600 [--every 500000] [--start-scale -0.1]
+  python experiments/comfort_finetune/comfort_finetune.py runs/ftA_ascent \
+      runs/ftB_ascent --since 10649600 [--every 500000] [--start-scale -0.1]
 
 For each training workdir (a run resumed from a shipped policy's final
-checkpoint with other reward scales), a markdown table from its
-metrics.jsonl: env steps, training success, mean curriculum level, mean
-episode length, the largest seat pitch of the episodes, and the seat's
-Wk-weighted vertical acceleration as the env's comfort term sees it,
-a_w = sqrt(-reward/comfort / |scale| / ctrl_dt) (m/s^2; the term is
-scale x a_w^2 per second, logged per decision; experiments/comfort_reward.md
-shows it reads 0.86-0.92 of the evaluator's offline a_w z). The scale is
-the one the run was trained with at that point: --start-scale up to the
-resume (--since env steps), the run's config.json after.
+checkpoint with other reward scales), a markdown table from its metrics.jsonl:
+env steps, training success, mean curriculum level, mean episode length, the
+largest seat pitch of the episodes, and the seat's Wk-weighted vertical
+acceleration as the env's comfort term sees it, a_w = sqrt(-reward/comfort /
+|scale| / ctrl_dt) (m/s^2; the term is scale x a_w^2 per second, logged per
+decision; experiments/comfort_reward/README.md shows it reads 0.86-0.92 of the
+evaluator's offline a_w z). The scale is the one the run was trained with at
+that point: --start-scale up to the resume (--since env steps), the run's
+config.json after.
 """
 
 import argparse

@@ -1,7 +1,7 @@
 """Does the env's comfort term rank gaits as ISO 2631-1 does? On the CPU.
 
-  python experiments/comfort_reward.py [--config=ascent] [--seeds 8]
-      [--max-seconds 8] [--config.KEY=VALUE]
+  python experiments/comfort_reward/comfort_reward.py [--config=ascent]
+      [--seeds 8] [--max-seconds 8] [--config.KEY=VALUE]
 
 The shaping term `comfort` (quadchair/rewards.py) is the square of the
 seat's Wk-weighted vertical acceleration as the jitted env estimates it per
@@ -34,7 +34,7 @@ import pathlib
 import sys
 import time
 
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent.parent))
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[2]))
 # The imports below need the repository root on the path first.
 # pylint: disable=wrong-import-position
 

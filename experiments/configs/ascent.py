@@ -3,9 +3,10 @@
 The paper's reward terms plus named shaping (geodesic progress, level seat,
 smooth actions, no foot slip, upright trunk with the stair pitch free, a
 penalty for touches, and the passenger's comfort: the seat's ISO 2631-1
-Wk-weighted vertical acceleration, scale from experiments/comfort_reward.md),
-and the changes that make the task learnable from the first exploration,
-each measured in experiments/learnability.md:
+Wk-weighted vertical acceleration, scale from
+experiments/comfort_reward/README.md), and the changes that make the task
+learnable from the first exploration, each measured in
+experiments/learnability/README.md:
 
 - curriculum: 4 distance levels (1 -> 7 m, 10 -> 57 kg) then 6 kick levels
   of 2 cm, under the population's frontier rule (quadchair/curriculum.py):
@@ -22,14 +23,15 @@ each measured in experiments/learnability.md:
 - the seat reclines while walking, lifting the footrest and the
   passenger's feet over the first treads (20 deg: static clearance at
   12 cm, level trunk, -0.082 m -> +0.061 m; 11.5 deg since the seat rides
-  15 cm higher on its spring, experiments/seat_active.md), and the
+  15 cm higher on its spring, experiments/seat_active/README.md), and the
   seat-tilt joint holds that posture against the pitch the arm leaves
-  (`chair.tilt_leveling`, experiments/seat_level.md) as a skyhook
+  (`chair.tilt_leveling`, experiments/seat_level/README.md) as a skyhook
   (`chair.tilt_skyhook`); the seat rides a levelled spring, 0.8 Hz, +-15
   cm, whose actuator damps the seat's own vertical velocity
-  (`chair.suspension`, experiments/seat_suspension.md and
-  experiments/seat_active.md), and a fore-aft spring, 1 Hz, +-12 cm, whose
-  actuator carries gravity's pull along it (experiments/seat_horizontal.md);
+  (`chair.suspension`, experiments/seat_suspension/README.md and
+  experiments/seat_active/README.md), and a fore-aft spring, 1 Hz, +-12
+  cm, whose actuator carries gravity's pull along it
+  (experiments/seat_horizontal/README.md);
 - training only: a chair, passenger or trunk touch is penalised instead of
   ending the episode (evaluation still counts it as a failure);
 - the top level draws its riser from 10-16 cm and its passenger from 10-80
@@ -70,7 +72,8 @@ def get_config():
   env.chair.tilt_skyhook = 1000.0  # N m s/rad
   env.chair.suspension.enabled = True
   env.chair.suspension.natural_hz = 0.8
-  env.chair.suspension.stroke = 0.15  # m, down: experiments/seat_stroke.md
+  # m, down: experiments/seat_stroke/README.md
+  env.chair.suspension.stroke = 0.15
   env.chair.suspension.rebound_stroke = 0.20  # m, up
   env.chair.suspension.skyhook = 300.0  # N s/m (descent: 200)
   env.chair.suspension.fore_aft_hz = 1.0

@@ -13,6 +13,6 @@ def get_config():
   c.name = "descent"
   c.env.task = "descent"
   # N s/m: 300 holds the seat up into its stops as the trunk drops a tall
-  # riser, and loses descents there (experiments/seat_stroke.md).
+  # riser, and loses descents there (experiments/seat_stroke/README.md).
   c.env.chair.suspension.skyhook = 200.0
   return c

@@ -6,9 +6,10 @@
 #
 # bench: experiments/benchmark.py, full model and training variant side by
 #   side (physics, env with all sensors, the PPO training step) at 4096 envs.
-# rollouts: experiments/variant.py's open-loop episodes in MJX on both
+# rollouts: experiments/variant/variant.py's open-loop episodes in MJX on both
 #   models, ascent and descent, four processes at once (not timed); the
-#   .npz files come back for `variant.py compare` on the CPU.
+#   .npz files come back for `experiments/variant/variant.py compare` on
+#   the CPU.
 set -uo pipefail
 out=$1; part=$2
 cd "$(dirname "$0")/../.."
@@ -26,7 +27,7 @@ case $part in
     export XLA_PYTHON_CLIENT_MEM_FRACTION=0.2
     for task in ascent descent; do
       for pm in full training; do
-        python3 experiments/variant.py rollouts --config=$task \
+        python3 experiments/variant/variant.py rollouts --config=$task \
           --sim mjx:$pm --out "$out/${task}_mjx_$pm.npz" \
           > "/tmp/${task}_mjx_$pm.log" 2>&1 &
       done

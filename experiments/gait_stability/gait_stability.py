@@ -1,6 +1,6 @@
 """How long the open-loop TG, and the TG under exploration noise, stays up.
 
-  python experiments/gait_stability.py [--episodes 8] [--level 7]
+  python experiments/gait_stability/gait_stability.py [--episodes 8] [--level 7]
 
 Runs the ascent env in C MuJoCo (quadchair.cpu_sim) at a curriculum level
 (7: 57 kg passenger, 7 m goal, before any kick) with zero actions and with

@@ -1,8 +1,9 @@
 """Can PPO learn the stair task from where it starts? Measured on the CPU.
 
-  python experiments/learnability.py [--config=ascent] [--config.KEY=VALUE]
-      [--seeds 16] [--levels 0,7,19] [--max-seconds 20] [--workers 2]
-      [--only {rollouts,clearance,budget}] [--ideal] [--json OUT]
+  python experiments/learnability/learnability.py [--config=ascent]
+      [--config.KEY=VALUE] [--seeds 16] [--levels 0,7,19] [--max-seconds 20]
+      [--workers 2] [--only {rollouts,clearance,budget}] [--ideal]
+      [--json OUT]
 
 Issue 13 doubts that the ascent preset can learn its 12 cm stairs in its
 budget; the review it cites (learnability_review.md) gives leads. This
@@ -44,7 +45,7 @@ import pathlib
 import sys
 import time
 
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent.parent))
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[2]))
 # The imports below need the repository root on the path first.
 # pylint: disable=wrong-import-position
 

@@ -1,6 +1,6 @@
 """What an executor adds per episode: the pool and Ray, side by side.
 
-  python experiments/executor_overhead.py models/policies/ascent \
+  python experiments/profiling/executor_overhead.py models/policies/ascent \
       --episodes 12 --workers 1 2 [--episode-s 2] [--out overhead.json]
 
 Runs the same seeded episodes on each executor (quadchair.executor) for
@@ -20,7 +20,7 @@ import pathlib
 import sys
 import time
 
-ROOT = pathlib.Path(__file__).resolve().parent.parent
+ROOT = pathlib.Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 from quadchair import compat  # pylint: disable=wrong-import-position

@@ -1,19 +1,19 @@
 """Where one mjx.step goes: MJX's own stages, each jitted on its own.
 
-  python experiments/profile_mjx_stages.py 64
+  python experiments/profiling/profile_mjx_stages.py 64
 
-On the states of experiments/profile_step.py (ascent, 64 envs walked 1 s
-of zero action), full model and training variant in turns (ms per call of
+On the states of experiments/profiling/profile_step.py (ascent, 64 envs walked
+1 s of zero action), full model and training variant in turns (ms per call of
 one stage for the whole batch; raw `mjx.step`, without the variant's
-broadphase). Separately jitted stages do not fuse, so they need not add up
-to the step.
+broadphase). Separately jitted stages do not fuse, so they need not add up to
+the step.
 """
 
 import json
 import pathlib
 import sys
 
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent.parent))
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[2]))
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 
 import jax  # pylint: disable=wrong-import-position

@@ -1,6 +1,7 @@
 """Where one MJX env decision goes: its pieces, each jitted on its own.
 
-  python experiments/profile_step.py --envs 64 --seconds 4 --out prof.json
+  python experiments/profiling/profile_step.py --envs 64 --seconds 4 \
+      --out prof.json
 
 Builds `StairEnv` (ascent, MJX) for each `--physics-model`, walks the
 vmapped batch for `--warmup` decisions of zero action, then times each piece
@@ -18,7 +19,7 @@ import sys
 import time
 from typing import NamedTuple
 
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent.parent))
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[2]))
 
 import jax  # pylint: disable=wrong-import-position
 import jax.numpy as jp  # pylint: disable=wrong-import-position

@@ -1,9 +1,11 @@
 """The active seat (issue 18): skyhook tilt and skyhook suspension.
 
-  python experiments/seat_active.py rig
-  python experiments/seat_active.py sweep --task ascent [--episodes 10]
-      [--policy models/policies/ascent] [--group vertical|horizontal]
-  python experiments/seat_active.py chain --task ascent [--setting ROW]
+  python experiments/seat_active/seat_active.py rig
+  python experiments/seat_active/seat_active.py sweep --task ascent
+      [--episodes 10] [--policy models/policies/ascent]
+      [--group vertical|horizontal]
+  python experiments/seat_active/seat_active.py chain --task ascent
+      [--setting ROW]
 
 `rig`: the chair's seat on a mount that a prescribed motion pitches or
 heaves (RIG, C MuJoCo at the env's 5 ms step, the controllers called each
@@ -19,7 +21,7 @@ MuJoCo) under each chair setting of a group (GROUPS): `vertical`, from the
 passive-spring chair (tilt levelling, passive 0.5 Hz spring) to the
 presets' active seat; `horizontal`, that active seat with the seat's
 fore-aft and lateral slides (`chair.suspension.fore_aft_hz`, `lateral_hz`;
-experiments/seat_horizontal.md; the presets since: fore-aft 1 Hz, +-12
+experiments/seat_horizontal/README.md; the presets since: fore-aft 1 Hz, +-12
 cm). Prints a markdown table of success, seat a_w z (ISO 2631-1
 Wk, r.m.s. over the episode, in the seat's own axes), a_w x and y (Wd),
 the comfort vector sum a_v, the seat's pitch from its set posture on the
@@ -39,7 +41,7 @@ import jax
 import mujoco
 import numpy as np
 
-ROOT = pathlib.Path(__file__).resolve().parent.parent
+ROOT = pathlib.Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 from quadchair import compat  # pylint: disable=wrong-import-position
@@ -215,7 +217,7 @@ SHIPPED = (("chair.recline", "0.35"), ("chair.tilt_leveling", "True"),
            ("chair.suspension.skyhook", "0"))
 
 
-# The active seat of experiments/seat_active.md (the presets before the
+# The active seat of experiments/seat_active/README.md (the presets before the
 # fore-aft spring), spelt out so that a policy trained with another chair
 # is evaluated with it too.
 ACTIVE = SHIPPED + RECLINED + (("chair.suspension.skyhook", "200"),)

@@ -1,10 +1,10 @@
 """How level the chair keeps the passenger with a trained policy (issue 18).
 
-  python experiments/seat_level.py sweep --tau 0.2 0.1 0.05 0.02 \
+  python experiments/seat_level/seat_level.py sweep --tau 0.2 0.1 0.05 0.02 \
       [--tilt-leveling] [--suspension] [--episodes 20] [--workers 2] \
       [--policy ascent=models/policies/ascent]
-  python experiments/seat_level.py table REPORT.json ...
-  python experiments/seat_level.py trace --task ascent [--tau 0.05] \
+  python experiments/seat_level/seat_level.py table REPORT.json ...
+  python experiments/seat_level/seat_level.py trace --task ascent [--tau 0.05] \
       [--tilt-leveling] [--seed 0]
 
 The seat's pitch is set by the chair's levelling rule (quadchair/chair.py):
@@ -23,9 +23,10 @@ cell under --out. `table` prints a markdown row per evaluator report:
 success, seat pitch from its set posture (peak and r.m.s., over the
 episode and on the flight, as `quadchair.evaluate` defines them), seat
 pitch from level, the ISO 2631-1 seat a_w z and a_v, time to the goal. No
-number is typed by hand: the tables in experiments/*.md are this script's
-output. `trace` runs one episode and prints the decisions on which the
-seat is furthest from its set posture, with what the chair did there.
+number is typed by hand: the tables in the study notes that cite it
+(experiments/*/README.md) are this script's output. `trace` runs one
+episode and prints the decisions on which the seat is furthest from its set
+posture, with what the chair did there.
 """
 
 import argparse
@@ -33,7 +34,7 @@ import json
 import pathlib
 import sys
 
-ROOT = pathlib.Path(__file__).resolve().parent.parent
+ROOT = pathlib.Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 from quadchair import compat  # pylint: disable=wrong-import-position

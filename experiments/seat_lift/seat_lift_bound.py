@@ -1,7 +1,8 @@
 """What an ideal active seat lift could do for seat a_w z (issue 18).
 
-  python experiments/seat_lift_bound.py [--episodes 10] [--cutoff 0.3 0.5 1]
-      [--tilt-leveling] [--policy ascent=models/policies/ascent]
+  python experiments/seat_lift/seat_lift_bound.py [--episodes 10]
+      [--cutoff 0.3 0.5 1] [--tilt-leveling]
+      [--policy ascent=models/policies/ascent]
 
 The shipped policies shake the seat at a_w z of 8-11 m/s^2, and no reward
 weight tried so far brings that near issue 18's 1.0 target: the gait's
@@ -40,7 +41,7 @@ import sys
 import numpy as np
 from scipy import signal
 
-ROOT = pathlib.Path(__file__).resolve().parent.parent
+ROOT = pathlib.Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 from quadchair import compat  # pylint: disable=wrong-import-position

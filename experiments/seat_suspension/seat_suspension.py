@@ -1,8 +1,8 @@
 """What the seat suspension passes on, and what is left (issue 18).
 
-  python experiments/seat_suspension.py rig [--hz 1 2.5 5 10]
-  python experiments/seat_suspension.py episode --task ascent [--seed 0]
-      [--no-suspension] [--policy models/policies/ascent]
+  python experiments/seat_suspension/seat_suspension.py rig [--hz 1 2.5 5 10]
+  python experiments/seat_suspension/seat_suspension.py episode --task ascent
+      [--seed 0] [--no-suspension] [--policy models/policies/ascent]
 
 `rig`: the suspension's own plant (RIG: a heavy mount on a stiff vertical
 servo, the 65 kg seat on the spring; tests/test_suspension.py uses it too)
@@ -29,7 +29,7 @@ import sys
 import mujoco
 import numpy as np
 
-ROOT = pathlib.Path(__file__).resolve().parent.parent
+ROOT = pathlib.Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 from quadchair import compat  # pylint: disable=wrong-import-position

@@ -1,13 +1,13 @@
 """The training variant against the full model (issue 17), measured.
 
-  python experiments/variant.py rollouts --config=ascent --sim cpusim \
+  python experiments/variant/variant.py rollouts --config=ascent --sim cpusim \
       --out /tmp/variant/ascent_cpusim.npz
-  python experiments/variant.py rollouts --config=ascent --sim mujoco:training \
-      --out /tmp/variant/ascent_mujoco_training.npz
-  python experiments/variant.py compare /tmp/variant/ascent_cpusim.npz \
+  python experiments/variant/variant.py rollouts --config=ascent \
+      --sim mujoco:training --out /tmp/variant/ascent_mujoco_training.npz
+  python experiments/variant/variant.py compare /tmp/variant/ascent_cpusim.npz \
       /tmp/variant/ascent_mujoco_full.npz \
       /tmp/variant/ascent_mujoco_training.npz
-  python experiments/variant.py solver --config=ascent
+  python experiments/variant/variant.py solver --config=ascent
 
 rollouts  Whole episodes of the preset at every curriculum level, zero action
           and PPO's first exploration (Gaussian noise of std
@@ -31,7 +31,7 @@ import copy
 import pathlib
 import sys
 
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent.parent))
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[2]))
 # pylint: disable=wrong-import-position
 
 from brax.envs.base import State

@@ -1,6 +1,7 @@
 """Wheels vs walking on flat ground with a 57 kg passenger (issue 8).
 
-  python experiments/wheels_vs_walking.py [--mass 57] [--json out.json]
+  python experiments/wheels_vs_walking/wheels_vs_walking.py [--mass 57]
+      [--json out.json]
 
 Both modes in C MuJoCo on the trip scene with riser 0 (a plain floor; the
 stair boxes are moved below it), the same MJCF, servos and recorder as
