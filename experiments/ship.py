@@ -410,14 +410,9 @@ def add_staircases(task, out: pathlib.Path, args, executor=None) -> dict:
 
 
 def _staircase_label(name: str, r: dict) -> str:
-  """"spiral (10 x 16 cm, 50 cm treads, 17.7 deg)" from its report."""
-  st = r.get("staircase") or {}
-  if not st:
-    return name
-  return (f"{name} ({st['num_steps']} x {100 * st['riser']:.0f} cm,"
-          f" {100 * st['tread']:.0f} cm treads"
-          + (f", {100 * st['width']:.0f} cm wide" if "width" in st else "")
-          + f", {st['pitch_deg']:.1f} deg)")
+  """"spiral (spiral, 10 x 16.0 cm risers on ...)" from its report."""
+  st = r.get("staircase")
+  return f"{name} ({evaluate.describe_staircase(st)})" if st else name
 
 
 def saved_reports(out: pathlib.Path) -> dict:

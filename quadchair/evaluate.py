@@ -597,7 +597,7 @@ def table(report: dict) -> str:
   failures = report.get("failures", [])
   where = report.get("staircase")
   lines = [
-      *([f"staircase           {_describe_staircase(where)}"] if where
+      *([f"staircase           {describe_staircase(where)}"] if where
         else []),
       f"episodes            {report['episodes']}",
       *([f"FAILED episodes     {len(failures)}, not counted anywhere below"
@@ -650,10 +650,12 @@ def table(report: dict) -> str:
   return "\n".join(lines)
 
 
-def _describe_staircase(st: dict) -> str:
-  """"spiral, 10 x 16.0 cm risers on 50.3 cm treads, pitch 17.7 deg"."""
+def describe_staircase(st: dict) -> str:
+  """A report's "staircase" in words: "spiral, 10 x 16.0 cm risers on 50.3
+  cm treads, pitch 17.7 deg" (and the width of a flight between walls)."""
+  width = f", {100 * st['width']:.0f} cm wide" if "width" in st else ""
   return (f"{st['kind']}, {st['num_steps']} x {100 * st['riser']:.1f} cm"
-          f" risers on {100 * st['tread']:.1f} cm treads, pitch"
+          f" risers on {100 * st['tread']:.1f} cm treads{width}, pitch"
           f" {st['pitch_deg']:.1f} deg")
 
 

@@ -20,6 +20,7 @@ import sys
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
+from quadchair import evaluate  # pylint: disable=wrong-import-position
 from quadchair import stairs  # pylint: disable=wrong-import-position
 
 TASKS = ("ascent", "descent")
@@ -40,13 +41,6 @@ def _relative(path: str) -> str:
   return str(p.relative_to(ROOT)) if p.is_relative_to(ROOT) else path
 
 
-def _geometry(report: dict) -> str:
-  st = report["staircase"]
-  width = f", {100 * st['width']:.0f} cm wide" if "width" in st else ""
-  return (f"{st['kind']}, {st['num_steps']} x {100 * st['riser']:.0f} cm on"
-          f" {100 * st['tread']:.0f} cm{width}")
-
-
 def _cell(report: dict | None) -> str:
   if report is None:
     return "not run | - | -"
@@ -59,19 +53,19 @@ def _cell(report: dict | None) -> str:
 
 def table(cells: dict) -> str:
   rows = [
-      "| staircase | geometry | pitch deg | ascent: success (95 % CI) |"
+      "| staircase | geometry and pitch | ascent: success (95 % CI) |"
       " falls | seat a_w z m/s^2 | descent: success (95 % CI) | falls |"
       " seat a_w z m/s^2 |",
-      "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+      "| --- | --- | --- | --- | --- | --- | --- | --- |",
   ]
   for name in stairs.EVALUATION_SET:
     any_report = cells.get(("ascent", name)) or cells.get(("descent", name))
     if any_report is None:
       continue
-    rows.append(
-        f"| {name} | {_geometry(any_report)} |"
-        f" {any_report['staircase']['pitch_deg']:.1f} | "
-        + " | ".join(_cell(cells.get((t, name))) for t in TASKS) + " |")
+    where = evaluate.describe_staircase(any_report["staircase"])
+    rows.append(f"| {name} | {where} | "
+                + " | ".join(_cell(cells.get((t, name))) for t in TASKS)
+                + " |")
   return "\n".join(rows)
 
 
