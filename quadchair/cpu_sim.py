@@ -105,7 +105,7 @@ class CpuSim:
     self.controller = Controller(e)
     self._scene = jax.jit(e.scene_params)
     self._start = jax.jit(e.start_qpos)
-    self._mocap = jax.jit(e.mocap_pos)
+    self._mocap = jax.jit(e.arena.mocap_pos)
     self.info = None
     self.obs = None
     self.last_readings = None  # Readings after the latest reset or step

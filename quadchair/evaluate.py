@@ -406,7 +406,7 @@ class Worker:
   def _levels(self):
     """(start, goal) surface heights (m) of this episode and its riser (m)."""
     sim = self.sim
-    built, riser = sim.env.built, float(sim.info["riser"])
+    built, riser = sim.env.arena.built, float(sim.info["riser"])
     start = sim.data.qpos[:2]
     goal = np.asarray(sim.info["goal_center"], float)
     return (float(built.surface_height(start[0], start[1], riser)),
@@ -417,7 +417,8 @@ class Worker:
     start level, and not every toe is over the goal's level yet."""
     start, goal, riser = levels
     toe = np.asarray(toe_pos, float)
-    ground = self.sim.env.built.surface_height(toe[:, 0], toe[:, 1], riser)
+    ground = self.sim.env.arena.built.surface_height(toe[:, 0], toe[:, 1],
+                                                    riser)
     off_start = np.any(np.abs(ground - start) > FLIGHT_TOLERANCE)
     at_goal = np.all(np.abs(ground - goal) <= FLIGHT_TOLERANCE)
     return bool(off_start and not at_goal)
@@ -462,7 +463,8 @@ class Worker:
   def _arrows(self, info):
     d = self.sim.data
     pos = d.xpos[self.sim.ids.trunk] + np.array([0, 0, 0.45])
-    nav = np.asarray(self.sim.env.nav_direction(info, np.float32(pos[:2])))
+    nav = np.asarray(self.sim.env.arena.nav_direction(info["goal_index"],
+                                                    np.float32(pos[:2])))
     return [(pos, 0.6 * np.array([nav[0], nav[1], 0.0]), (0.1, 0.8, 0.1, 1))]
 
 
@@ -760,7 +762,6 @@ def mjx_outcomes(path, scenario: Scenario, seeds,
   """
   import jax  # pylint: disable=import-outside-toplevel
   import jax.numpy as jp  # pylint: disable=import-outside-toplevel
-  from brax.envs.base import State  # pylint: disable=import-outside-toplevel
 
   from quadchair import checkpoint  # pylint: disable=import-outside-toplevel
   from quadchair import curriculum  # pylint: disable=import-outside-toplevel
@@ -776,13 +777,7 @@ def mjx_outcomes(path, scenario: Scenario, seeds,
   keys = jax.vmap(jax.random.PRNGKey)(jp.asarray(seeds))
   cur = curriculum.State(jp.zeros((), jp.int32), jp.zeros((), jp.int32),
                          jp.zeros((), jp.int32))
-
-  def start(key):
-    data, info, obs = env._reset_episode(key, cur)  # pylint: disable=protected-access
-    zero = jp.zeros(())
-    return State(data, obs, zero, zero, env._zero_metrics(), info)  # pylint: disable=protected-access
-
-  state = jax.jit(jax.vmap(start))(keys)
+  state = jax.jit(jax.vmap(lambda key: env.reset_at(key, cur)))(keys)
 
   @jax.jit
   def chunk(carry):

@@ -624,7 +624,7 @@ class Course:
     lo = -spec.floor_length + cfg.margin
     hi = x_land + spec.landing_length - cfg.margin
     stair_x = x_land if descent else 0.0
-    walk_start_x = float(env.built.start(cfg.task).x)
+    walk_start_x = float(env.arena.built.start(cfg.task).x)
     return cls(
         travel=travel,
         start_x=hi if descent else lo,
@@ -632,7 +632,7 @@ class Course:
         stair_x=stair_x,
         walk_start_x=walk_start_x,
         stop_standoff=abs(walk_start_x - stair_x) + travel * shift,
-        climb_goal_x=float(env.goal_center(goal_index)[0]),
+        climb_goal_x=float(env.arena.goal_center(goal_index)[0]),
     )
 
   def to_stairs(self, x: float) -> float:
@@ -878,7 +878,8 @@ class Guard:
   def toe_ground(self, toe_pos) -> np.ndarray:
     """(4,) ground heights (m) under the toes."""
     toe = np.asarray(toe_pos, float)
-    return self.env.built.surface_height(toe[:, 0], toe[:, 1], self.riser)
+    return self.env.arena.built.surface_height(toe[:, 0], toe[:, 1],
+                                               self.riser)
 
   def after_decision(self, out, readings):
     """The attitude rules on one decision's outcome and readings."""
@@ -982,7 +983,7 @@ class Trip:
                             fb.horizontal_axes, self._chair_acc)
 
   def floor_z(self, x: float) -> float:
-    return float(self.env.built.surface_height(x, 0.0, self.riser))
+    return float(self.env.arena.built.surface_height(x, 0.0, self.riser))
 
   def ride_pose(self):
     return wheeled.chair_pose("ride", self.descent)
@@ -999,7 +1000,7 @@ class Trip:
     m.body_mass[:] = self.env.mj_model.body_mass
     m.body_inertia[:] = self.env.mj_model.body_inertia
     scene.set_passenger_mass(m, self.ids, self.cfg.mass)
-    d.mocap_pos[:] = np.asarray(self.env.mocap_pos(
+    d.mocap_pos[:] = np.asarray(self.env.arena.mocap_pos(
         jp.float32(self.riser), jp.int32(self.goal_index)))
 
   def _settle_unrecorded(self, seconds: float, before_step=None):

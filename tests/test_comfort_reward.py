@@ -8,7 +8,6 @@ env's wiring in the C MuJoCo backend against CpuSim.
 
 import math
 
-from brax.envs.base import State
 import jax
 import jax.numpy as jp
 import numpy as np
@@ -122,13 +121,8 @@ def rollout(env):
   more, starting as CpuSim.reset(PRNGKey(seed), LEVEL) does."""
   cur = curriculum.State(jp.int32(LEVEL), jp.int32(0), jp.int32(0))
 
-  def start(key):
-    data, info, obs = env._reset_episode(key, cur)  # pylint: disable=protected-access
-    zero = jp.zeros(())
-    return State(data, obs, zero, zero, env._zero_metrics(), info)  # pylint: disable=protected-access
-
   keys = jax.vmap(jax.random.PRNGKey)(jp.asarray(SEEDS))
-  states = [jax.jit(jax.vmap(start))(keys)]
+  states = [jax.jit(jax.vmap(lambda k: env.reset_at(k, cur)))(keys)]
   step = jax.jit(jax.vmap(env.step))
   zero = jp.zeros((len(SEEDS), env.action_size))
   for _ in range(EPISODE + 4):

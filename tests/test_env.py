@@ -41,7 +41,7 @@ def fns(env):
       "step": jax.jit(jax.vmap(env.step)),
       "episode": jax.jit(env._reset_episode),  # pylint: disable=protected-access
       "judge": jax.jit(
-          lambda info, data: env.outcome(
+          lambda info, data: env.judge.outcome(
               info, env.physics.readings(data), jp.zeros(env.action_size), data  # pylint: disable=protected-access
           )
       ),
@@ -229,14 +229,14 @@ def test_curriculum_moves_and_scene_follows(env, fns):
       assert riser <= c.kick_max + 1e-6
     # The simulated boxes have their tops at level * riser, or below the
     # floor where that is lower than a real step ...
-    for k, box in enumerate(env.built.solid_boxes):
+    for k, box in enumerate(env.arena.built.solid_boxes):
       mocap = int(env.ids.box_mocap[k])
       top_z = float(data.mocap_pos[mocap][2]) + box.half_size[2]
       want = box.level * riser
       want = stairs.SUNK_TOP if want < stairs.MIN_STEP else want
       assert top_z == pytest.approx(want, abs=1e-5)
     # ... the goal sits at the level's distance from the nominal start ...
-    start = env.built.start("ascent")
+    start = env.arena.built.start("ascent")
     assert float(info["goal_center"][0]) - start.x == pytest.approx(
         float(p.distance), abs=1e-4
     )
@@ -269,13 +269,13 @@ def test_lidar_matches_analytic_distances(env, fns):
   dirs = sensors.lidar_directions(cfg)  # trunk frame == world (identity)
   origins = np.asarray(data.site_xpos[np.asarray(env.ids.lidar_sites)])
   riser = float(info["riser"])
-  centers = np.asarray(scene.box_centers(env.built, riser))
+  centers = np.asarray(scene.box_centers(env.arena.built, riser))
   boxes = [
       (c - np.array(b.half_size), c + np.array(b.half_size))
-      for c, b in zip(centers, env.built.solid_boxes)
+      for c, b in zip(centers, env.arena.built.solid_boxes)
   ]
-  for c, b in zip(env.built.wall_boxes, env.built.wall_boxes):
-    cc = np.array(b.center(env.built.spec.riser))
+  for c, b in zip(env.arena.built.wall_boxes, env.arena.built.wall_boxes):
+    cc = np.array(b.center(env.arena.built.spec.riser))
     boxes.append((cc - np.array(b.half_size), cc + np.array(b.half_size)))
   want = []
   for s in range(2):

@@ -311,11 +311,8 @@ def test_mjx_and_cpu_agree_on_the_first_decisions():
   sim = cpu_sim.CpuSim(cfg, env)
   key = jax.random.PRNGKey(3)
   cur = curriculum.State(jp.int32(0), jp.int32(0), jp.int32(0))
-  data, info, obs = jax.jit(env._reset_episode)(key, cur)  # pylint: disable=protected-access
-  from brax.envs.base import State  # pylint: disable=import-outside-toplevel
-
-  state = State(data, obs, jp.zeros(()), jp.zeros(()),
-                env._zero_metrics(), info)  # pylint: disable=protected-access
+  state = jax.jit(env.reset_at)(key, cur)
+  obs = state.obs
   obs_cpu = sim.reset(key)
   assert np.abs(np.asarray(obs["state"]) - np.asarray(obs_cpu["state"])).max() < 1e-5
   step = jax.jit(env.step)
@@ -348,7 +345,7 @@ def test_report_isstrict_json(reports):
 def test_on_the_flight_is_from_first_toe_off_the_start_to_last_on_the_goal():
   worker = evaluate.Worker.__new__(evaluate.Worker)  # geometry only
   worker.sim = types.SimpleNamespace(env=types.SimpleNamespace(
-      built=stairs.build(stairs.StairSpec())))
+      arena=types.SimpleNamespace(built=stairs.build(stairs.StairSpec()))))
   levels = (0.0, 1.2, 0.12)  # start floor, top landing (m), riser (m)
 
   def toes(*xs):

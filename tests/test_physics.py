@@ -5,7 +5,6 @@ open-loop gait must end as they do in the evaluator's CpuSim; a blow-up stays
 in its env and ends that episode as "diverged"; bad settings get one line.
 """
 
-from brax.envs.base import State
 import jax
 import jax.numpy as jp
 import mujoco
@@ -52,13 +51,8 @@ def _starts(env, level, seeds):
   """Env States that begin exactly as CpuSim.reset(PRNGKey(seed), level)."""
   cur = curriculum.State(jp.int32(level), jp.int32(0), jp.int32(0))
 
-  def start(key):
-    data, info, obs = env._reset_episode(key, cur)  # pylint: disable=protected-access
-    zero = jp.zeros(())
-    return State(data, obs, zero, zero, env._zero_metrics(), info)  # pylint: disable=protected-access
-
   keys = jax.vmap(jax.random.PRNGKey)(jp.asarray(seeds))
-  return jax.jit(jax.vmap(start))(keys)
+  return jax.jit(jax.vmap(lambda k: env.reset_at(k, cur)))(keys)
 
 
 def _mj_data(env, qpos, mocap, ctrl):
@@ -81,7 +75,7 @@ def test_step_is_mj_step_bit_for_bit(env):
   keys = jax.random.split(jax.random.PRNGKey(3), N)
   qpos = jax.vmap(lambda k: env.start_qpos(k, 0.12))(keys)
   batch = lambda x: jp.broadcast_to(x, (N,) + jp.shape(x))
-  mocap = batch(env.mocap_pos(0.12, 1))
+  mocap = batch(env.arena.mocap_pos(0.12, 1))
   home = batch(jp.asarray(env._home_ctrl, jp.float32))  # pylint: disable=protected-access
   mass = jp.full((N,), 35.0)
   data = jax.jit(jax.vmap(p.reset))(qpos, home, mocap, mass)

@@ -117,15 +117,14 @@ def named_cells(cfg) -> list[Cell]:
 # ---------------------------------------------------------------------------
 # Geometry: the env's touch samples, per geom
 # ---------------------------------------------------------------------------
-# The samples and boxes env.touching uses are private to the env; reading
-# them, rather than rebuilding them, keeps this tool on the env's geometry.
-# pylint: disable=protected-access
+# Reading the samples and boxes env.touching uses (its judge's and arena's),
+# rather than rebuilding them, keeps this tool on the env's geometry.
 
 
 def touch_geoms(env) -> np.ndarray:
   """Geoms env.touching checks: trunk/chair/passenger, then legs (walls)."""
   return np.concatenate([env.ids.body_geoms,
-                         np.unique(env._leg_samples.geom)])
+                         np.unique(env.judge.leg_samples.geom)])
 
 
 def geom_name(model: mujoco.MjModel, g: int) -> str:
@@ -147,8 +146,9 @@ def clearance(env, riser, geom_xpos, geom_xmat):
   +inf where env.touching does not check the pair; negative exactly where
   it sees a touch. Columns follow `touch_geoms(env)`.
   """
-  body, legs = env._body_samples, env._leg_samples
-  solid, walls, wall_centers = env._solid, env._walls, env._wall_centers
+  body, legs = env.judge.body_samples, env.judge.leg_samples
+  a = env.arena
+  solid, walls, wall_centers = a.solid, a.walls, a.wall_centers
   geoms = touch_geoms(env)
   index = {int(g): i for i, g in enumerate(geoms)}
   seg_body = np.array([index[int(g)] for g in body.geom])
@@ -158,7 +158,7 @@ def clearance(env, riser, geom_xpos, geom_xmat):
   pl = touch.world_points(legs, geom_xpos, geom_xmat)
   to_stairs = jp.full(len(geoms), jp.inf)
   if solid.half.shape[0]:
-    d = touch.box_distance(pb, env.box_centers(riser), solid)
+    d = touch.box_distance(pb, a.box_centers(riser), solid)
     to_stairs = per_geom(jp.min(d, axis=1) - body.radius, seg_body)
   to_floor = per_geom(pb[:, 2] - body.radius, seg_body)
   to_walls = jp.full(len(geoms), jp.inf)
@@ -388,7 +388,7 @@ def static_pose(probe: Probe, riser, pitch_deg):
   stand height above the surface under it, pitched nose-up by `pitch_deg`, the chair at
   its levelling rule's target for that pitch."""
   env, cfg = probe.env, probe.cfg.env
-  start = env.built.start(cfg.task)
+  start = env.arena.built.start(cfg.task)
   pitch = math.radians(pitch_deg)
   q = np.asarray(probe.start(jax.random.PRNGKey(0), np.float32(riser)))
   q = q.astype(float)
@@ -409,9 +409,9 @@ def static_pose(probe: Probe, riser, pitch_deg):
 
 def sweep_xs(probe: Probe) -> np.ndarray:
   """Trunk x (m) from the ascent start to 1 m onto the upper landing."""
-  spec = probe.env.built.spec
+  spec = probe.env.arena.built.spec
   x_land = (spec.num_steps - 1) * spec.tread
-  start = probe.env.built.start("ascent").x
+  start = probe.env.arena.built.start("ascent").x
   return np.arange(start, x_land + 1.0 + 1e-9, STATIC_DX)
 
 
@@ -822,7 +822,7 @@ def main(argv=None):
     print(static_table(static))
     record["clearance_static"] = static
     if episodes:
-      spec = env.built.spec
+      spec = env.arena.built.spec
       x_hi = (spec.num_steps - 1) * spec.tread + NEAR_STAIRS
       stair = lambda e: e["riser"] >= stairs.MIN_STEP
       columns = {name: (lambda e, r=r: e["named"] and

@@ -123,7 +123,9 @@ def pieces(e: env_lib.StairEnv):
   def navigation(s, a, ctrl):
     del a, ctrl
     xy = s.pipeline_state.xpos[trunk, :2]
-    return e.nav_direction(s.info, xy), e.goal_distance(s.info, xy)
+    goal = s.info["goal_index"]
+    return (e.arena.nav_direction(goal, xy),
+            e.arena.goal_distance(goal, xy))
 
   def reset(s, a, ctrl):
     del a, ctrl

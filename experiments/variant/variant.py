@@ -34,7 +34,6 @@ import sys
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[2]))
 # pylint: disable=wrong-import-position
 
-from brax.envs.base import State
 import jax
 import jax.numpy as jp
 import mujoco
@@ -205,12 +204,9 @@ def run_cpusim(preset: str, eps, steps: int, overrides=()):
 def starts(env, levels, seeds):
   """Env States that begin exactly as CpuSim.reset(PRNGKey(seed), level)."""
 
-  # pylint: disable=protected-access
   def start(level, seed):
     cur = curriculum.State(level, jp.int32(0), jp.int32(0))
-    data, info, obs = env._reset_episode(jax.random.PRNGKey(seed), cur)
-    zero = jp.zeros(())
-    return State(data, obs, zero, zero, env._zero_metrics(), info)
+    return env.reset_at(jax.random.PRNGKey(seed), cur)
 
   return jax.jit(jax.vmap(start))(jp.asarray(levels, jp.int32),
                                   jp.asarray(seeds, jp.uint32))
@@ -398,7 +394,7 @@ def walk_states(env, model, layout, level, seed, std, seconds, probe):
   mujoco.mj_resetDataKeyframe(model, d, 0)
   qpos = np.asarray(env.start_qpos(k_start, riser), np.float64)
   d.qpos[:] = qpos if layout is None else layout.to_variant_qpos(qpos)
-  d.mocap_pos[:] = np.asarray(env.mocap_pos(riser, goal))
+  d.mocap_pos[:] = np.asarray(env.arena.mocap_pos(riser, goal))
   mujoco.mj_forward(model, d)
   readings = sensors.Readings(
       pos=d.xpos[ids.trunk], rot=d.xmat[ids.trunk].reshape(3, 3),

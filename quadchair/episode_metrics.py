@@ -1,0 +1,91 @@
+"""The metrics each env step logs, in `State.metrics`.
+
+Per step: the reward terms (`reward/<name>`), the seat's attitude
+(`seat/...`) and the env's curriculum parameters (`curriculum/...`). Per
+ended episode: its flags, return, length and parameters (`episode/<key>`,
+zero where the episode goes on, so the trainer's sum divided by the sum of
+`episode/done` is a mean over ended episodes: `ppo.Trainer.summarize`).
+Per population: what a reader needs to see the curriculum work
+(`population`). `zeros` gives reset's metrics, the same keys and shapes.
+"""
+
+import jax
+import jax.numpy as jp
+import ml_collections
+
+from quadchair import curriculum
+from quadchair import rewards
+
+EPISODE_KEYS = ("done", "success", "fall", "touch", "diverged", "timeout",
+                "return", "length", "level", "riser", "distance", "mass",
+                "seat_max_deg")
+
+
+def zeros(c: ml_collections.ConfigDict) -> dict[str, jax.Array]:
+  """Every metric `of_step` logs, at zero; `c`: the env config."""
+  names = rewards.PAPER_TERMS + rewards.SHAPING_TERMS
+  m = {f"reward/{k}": jp.zeros(()) for k in names}
+  for k in EPISODE_KEYS:
+    m[f"episode/{k}"] = jp.zeros(())
+  for k in ("level", "riser", "distance", "mass"):
+    m[f"curriculum/{k}"] = jp.zeros(())
+  fresh = {"level": jp.zeros((), jp.int32),
+           "cur_table": curriculum.empty_table(c.curriculum)}
+  m.update({k: jp.zeros(()) for k in population(c.curriculum, fresh)})
+  m["seat/pitch"] = jp.zeros(())
+  m["seat/roll"] = jp.zeros(())
+  return m
+
+
+def of_step(c: ml_collections.ConfigDict, info, out) -> dict[str, jax.Array]:
+  """One step's metrics from the info after it and its outcome `out`
+  (`outcome.Judge.outcome`)."""
+  m = {f"reward/{k}": v for k, v in out["terms"].items()}
+  d = out["done"].astype(jp.float32)
+  values = {
+      "done": d,
+      "success": out["success"].astype(jp.float32),
+      "fall": out["fell"].astype(jp.float32),
+      "touch": out["touched"].astype(jp.float32),
+      "diverged": out["diverged"].astype(jp.float32),
+      "timeout": out["timeout"].astype(jp.float32),
+      "return": info["episode_return"],
+      "length": info["step"].astype(jp.float32) * c.ctrl_dt,
+      "level": info["level"].astype(jp.float32),
+      "riser": info["riser"],
+      "distance": info["distance"],
+      "mass": info["mass"],
+      "seat_max_deg": jp.degrees(info["seat_max"]),
+  }
+  for k in EPISODE_KEYS:
+    m[f"episode/{k}"] = values[k] * (d if k != "done" else 1.0)
+  m["curriculum/level"] = info["level"].astype(jp.float32)
+  m["curriculum/riser"] = info["riser"]
+  m["curriculum/distance"] = info["distance"]
+  m["curriculum/mass"] = info["mass"]
+  m.update(population(c.curriculum, info))
+  m["seat/pitch"] = out["seat_pitch"]
+  m["seat/roll"] = out["seat_roll"]
+  return m
+
+
+def population(cc: ml_collections.ConfigDict, info) -> dict[str, jax.Array]:
+  """What a reader needs to see the curriculum work (a mean level
+  saturates below the top once envs revisit lower levels): the share of
+  envs on each level and at the top, the table's success rate per level
+  and at the top, its episodes at the top, and the frontier."""
+  n = curriculum.num_levels(cc)
+  table = info["cur_table"]
+  rate = curriculum.success_rate(table)
+  level = info["level"]
+  m = {
+      "curriculum/top_share": (level == n - 1).astype(jp.float32),
+      "curriculum/top_success": rate[n - 1],
+      "curriculum/top_episodes": table.episodes[n - 1],
+      "curriculum/frontier": curriculum.frontier(cc, table).astype(
+          jp.float32),
+  }
+  for i in range(n):
+    m[f"curriculum/share_L{i}"] = (level == i).astype(jp.float32)
+    m[f"curriculum/success_L{i}"] = rate[i]
+  return m
