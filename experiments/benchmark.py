@@ -16,6 +16,13 @@ train: one PPO training iteration (`ppo.Trainer.iteration`: unrolls, GAE,
   python experiments/benchmark.py --only env --backend mjx mujoco \
       --envs 64 256 --threads 1 2 --out cpu.json
 
+`--stairs-mix` times the env with the ascent_stairs preset's staircase mix
+(quadchair/stair_mix.py: boxes slid per episode) side by side with the
+env's one staircase, e.g. on a CPU:
+
+  python experiments/benchmark.py --only env --backend mjx mujoco \
+      --envs 64 --stairs-mix --out mix.json
+
 `--physics-model full training` times the full model and the training
 variant (env.physics_model, quadchair.variant) of each measurement side by
 side: both are compiled, then stepped in turns of `--turn` seconds until each
@@ -126,9 +133,11 @@ def physics(batch: int, unroll: int = 10, physics_model: str = "full"):
 
 def env_steps(batch: int, lidar: bool, unroll: int = 10,
               ctrl_dt: float = 0.02, backend: str = "mjx", threads: int = 0,
-              physics_model: str = "full"):
-  """(fn, state, record, steps per call) of vmapped StairEnv.step."""
+              physics_model: str = "full", mix: tuple = ()):
+  """(fn, state, record, steps per call) of vmapped StairEnv.step; `mix`:
+  staircases drawn per episode (env.mix.stairs)."""
   c = env_lib.default_config("ascent")
+  c.mix.stairs = tuple(mix)
   c.lidar.enabled = lidar
   c.ctrl_dt = ctrl_dt
   c.backend = backend
@@ -147,7 +156,7 @@ def env_steps(batch: int, lidar: bool, unroll: int = 10,
     return jax.lax.scan(body, s, None, length=unroll)[0]
 
   rec = {"kind": "env", "envs": batch, "lidar": lidar, "backend": backend,
-         "physics_model": physics_model,
+         "physics_model": physics_model, "stairs_mix": list(mix),
          "threads": e.physics.nthread if backend == "mujoco" else None,
          "rays": int(2 * c.lidar.num_azimuth * len(c.lidar.layers_deg))
          if lidar else 0, "ctrl_dt": ctrl_dt}
@@ -193,7 +202,12 @@ def main():
                  help="also time the MJX env step without LiDAR (max envs)")
   p.add_argument("--physics-model", nargs="+", default=["full"],
                  choices=variant.MODELS, help="env.physics_model values")
+  p.add_argument("--stairs-mix", action="store_true",
+                 help="time the env with and without the ascent_stairs"
+                 " preset's staircase mix, side by side")
   args = p.parse_args()
+  mixes = [()] + ([tuple(config.load_preset("ascent_stairs").env.mix.stairs)]
+                  if args.stairs_mix else [])
   device = jax.local_devices()[0]
   records = []
 
@@ -213,7 +227,8 @@ def main():
       for threads in (args.threads if backend == "mujoco" else [0]):
         for b in args.envs:
           record([env_steps(b, lidar=True, backend=backend, threads=threads,
-                            physics_model=pm) for pm in models])
+                            physics_model=pm, mix=mix)
+                  for pm in models for mix in mixes])
     if "mjx" in args.backend and args.lidar_off:
       record([env_steps(max(args.envs), lidar=False, physics_model=pm)
               for pm in models])

@@ -5,11 +5,14 @@
 episode's riser height and goal. It answers what the rest of the env asks of
 the scene:
 
-- the stair boxes' centres and the surface height for a riser (the riser
-  moves the boxes, mocap bodies, per episode);
+- the episode's staircase (`flight`: a `stair_mix.Draw`, its riser from
+  the curriculum, drawn from the env's mix or the env's own staircase) and
+  the stair boxes' centres and surface height for it (the riser, and a
+  mix's tread and width, move the boxes, mocap bodies, per episode);
 - the curriculum's goals, each `dist` m along the line from the start to
   the scene's full goal, and one navigation field per goal (direction and
-  path distance to it);
+  path distance to it), which a mix's shorter treads carry with the start
+  (`origin`: the straight corridor's field, translated);
 - where an episode starts (home posture at the task's start, with position
   and yaw noise) and the mocap positions of boxes and goal marker;
 - the plan bounds outside which an episode ends.
@@ -28,6 +31,7 @@ import numpy as np
 from quadchair import curriculum
 from quadchair import navigation
 from quadchair import scene
+from quadchair import stair_mix
 from quadchair import stairs
 from quadchair import touch
 
@@ -80,14 +84,69 @@ class Arena:
     x0, x1, y0, y1 = built.bounds
     # (xmin, xmax, ymin, ymax) m: the walkable plan with a 1 m margin.
     self.bounds = np.array([x0 - 1.0, x1 + 1.0, y0 - 1.0, y1 + 1.0])
+    # The staircases episodes draw from (None: the env's own alone), and
+    # how far the task's start moves per m of tread.
+    self.mix = (stair_mix.entries(c.mix, built.spec, c.curriculum.kick_max)
+                if stair_mix.active(c.mix) else None)
+    self._start_shift = built.start_tread_shift.get(c.task, 0.0)
 
-  def box_centers(self, riser):
-    """(nbox, 3) stair box centres (m) for a riser height (m)."""
-    return scene.box_centers(self.built, riser)
+  def flight(self, riser, rng) -> stair_mix.Draw:
+    """An episode's staircase at the curriculum's `riser` (m): drawn from
+    the mix, or the env's own staircase at that riser."""
+    if self.mix is None:
+      return self.fixed(riser)
+    return stair_mix.draw(self.mix, riser, rng)
 
-  def surface_height(self, riser, xy):
+  def fixed(self, riser) -> stair_mix.Draw:
+    """The env's own staircase at `riser` (m)."""
+    spec = self.built.spec
+    return stair_mix.Draw(jp.zeros((), jp.int32),
+                          jp.asarray(riser, jp.float32),
+                          jp.float32(spec.tread), jp.float32(spec.width))
+
+  @staticmethod
+  def flight_of(info) -> stair_mix.Draw:
+    """The staircase of the episode `info` describes."""
+    return stair_mix.Draw(info["stairs"], info["riser"], info["tread"],
+                          info["width"])
+
+  def origin(self, flight: stair_mix.Draw):
+    """(2,) m: where the episode's start, goals and fields lie against the
+    env's own staircase (its descent starts on a landing that shorter
+    treads bring nearer)."""
+    if self.mix is None:
+      return jp.zeros(2)
+    shift = self._start_shift * (flight.tread - self.built.spec.tread)
+    return jp.stack([shift, jp.zeros(())])
+
+  def goal_at(self, goal_index, flight: stair_mix.Draw):
+    """(2,) m: the plan centre of goal `goal_index` on the episode's
+    staircase."""
+    center = jp.asarray(self.goal_centers, jp.float32)[goal_index]
+    return center if self.mix is None else center + self.origin(flight)
+
+  def _on_own(self, info, xy):
+    """Plan point `xy` of the episode moved onto the env's own staircase,
+    where the fields lie (untouched without a mix, so its arithmetic is
+    the single staircase's)."""
+    return xy if self.mix is None else xy - info["origin"]
+
+  def box_centers(self, flight: stair_mix.Draw):
+    """(nbox, 3) stair box centres (m) for the episode's staircase."""
+    if self.mix is None:
+      return scene.box_centers(self.built, flight.riser)
+    return scene.box_centers(self.built, flight.riser, flight.tread,
+                             flight.width)
+
+  def walls_at(self, flight: stair_mix.Draw):
+    """(nwall, 3) wall centres (m) for the episode's staircase."""
+    if self.mix is None:
+      return jp.asarray(self.wall_centers)
+    return scene.wall_centers(self.built, flight.tread, flight.width)
+
+  def surface_height(self, flight: stair_mix.Draw, xy):
     """Height (m) of the stair surface under plan point `xy`."""
-    centers = self.box_centers(riser)
+    centers = self.box_centers(flight)
     boxes = self.solid
     d = xy[None, :] - centers[:, :2]
     lx = boxes.cos * d[:, 0] + boxes.sin * d[:, 1]
@@ -95,28 +154,31 @@ class Arena:
     inside = (jp.abs(lx) <= boxes.half[:, 0]) & (
         jp.abs(ly) <= boxes.half[:, 1]
     )
-    top = scene.box_tops(self._solid_levels, self._solid_top_offset, riser)
+    top = scene.box_tops(self._solid_levels, self._solid_top_offset,
+                         flight.riser)
     return jp.max(jp.where(inside, top, 0.0), initial=0.0)
 
   def goal_center(self, goal_index: int) -> np.ndarray:
     """Plan centre (m) of the curriculum goal `goal_index`."""
     return self.goal_centers[goal_index].copy()
 
-  def nav_direction(self, goal_index, xy):
-    """Unit plan direction (world) toward goal `goal_index` at `xy`."""
+  def nav_direction(self, info, xy):
+    """Unit plan direction (world) toward the episode's goal at `xy`."""
     f = self.field
     return navigation.lookup(
-        f.direction, f.origin, f.resolution, goal_index, xy
+        f.direction, f.origin, f.resolution, info["goal_index"],
+        self._on_own(info, xy)
     )
 
-  def goal_distance(self, goal_index, xy):
-    """Path distance (m) from `xy` to goal `goal_index`."""
+  def goal_distance(self, info, xy):
+    """Path distance (m) from `xy` to the episode's goal."""
     f = self.field
     return navigation.lookup_distance(
-        f.distance, f.origin, f.resolution, goal_index, xy
+        f.distance, f.origin, f.resolution, info["goal_index"],
+        self._on_own(info, xy)
     )
 
-  def start_qpos(self, rng, riser):
+  def start_qpos(self, rng, flight: stair_mix.Draw):
     """Home posture at the task's start, with position and yaw noise."""
     c = self._config
     start = self.built.start(c.task)
@@ -127,18 +189,24 @@ class Arena:
     yaw = start.yaw + math.radians(c.start.yaw_noise_deg) * jax.random.uniform(
         k_yaw, (), minval=-1.0, maxval=1.0
     )
-    z = self.surface_height(riser, xy) + self._stand_height
+    if self.mix is not None:
+      xy = xy + self.origin(flight)
+    z = self.surface_height(flight, xy) + self._stand_height
     qpos = jp.asarray(self._home_qpos)
     quat = jp.array([jp.cos(yaw / 2), 0.0, 0.0, jp.sin(yaw / 2)])
     return qpos.at[0:2].set(xy).at[2].set(z).at[3:7].set(quat)
 
-  def mocap_pos(self, riser, goal_index):
-    """(nmocap, 3) positions (m): the stair boxes, the goal marker."""
-    centers = self.box_centers(riser)
-    goal_xy = jp.asarray(self.goal_centers)[goal_index]
-    goal_z = self.surface_height(riser, goal_xy) + 0.005
+  def mocap_pos(self, flight: stair_mix.Draw, goal_index):
+    """(nmocap, 3) positions (m): the stair boxes (and walls, where they
+    slide), the goal marker."""
+    centers = self.box_centers(flight)
+    goal_xy = self.goal_at(goal_index, flight)
+    goal_z = self.surface_height(flight, goal_xy) + 0.005
     mocap = jp.zeros((self._nmocap, 3))
     mocap = mocap.at[jp.asarray(self._ids.box_mocap)].set(centers)
+    if len(self._ids.wall_mocap):
+      mocap = mocap.at[jp.asarray(self._ids.wall_mocap)].set(
+          self.walls_at(flight))
     return mocap.at[self._ids.goal_mocap].set(
         jp.concatenate([goal_xy, goal_z[None]])
     )

@@ -121,9 +121,10 @@ class CpuSim:
     """
     k_scene, k_start, k_info = jax.random.split(rng, 3)
     cur = curriculum.State(jp.int32(level), jp.int32(0), jp.int32(0))
-    riser, goal_index, mass, distance = self._scene(k_scene, cur)
+    flight, goal_index, mass, distance = self._scene(k_scene, cur)
     overrides = overrides or {}
-    riser = jp.float32(overrides.get("riser", riser))
+    flight = flight._replace(
+        riser=jp.float32(overrides.get("riser", flight.riser)))
     mass = jp.float32(overrides.get("mass", mass))
     goal_index = jp.int32(overrides.get("goal_index", goal_index))
     m, d = self.model, self.data
@@ -131,14 +132,14 @@ class CpuSim:
     m.body_inertia[:] = self._inertia0
     scene.set_passenger_mass(m, self.ids, float(mass))
     mujoco.mj_resetDataKeyframe(m, d, 0)
-    d.qpos[:] = np.asarray(self._start(k_start, riser))
+    d.qpos[:] = np.asarray(self._start(k_start, flight))
     d.qvel[:] = 0.0
-    d.mocap_pos[:] = np.asarray(self._mocap(riser, goal_index))
+    d.mocap_pos[:] = np.asarray(self._mocap(flight, goal_index))
     mujoco.mj_forward(m, d)
     readings = self.readings()._replace(toe_force=np.zeros((4, 3), np.float32))
     self.last_readings = readings
-    self.info = self.controller.initial(k_info, cur, riser, goal_index, mass,
-                                        distance, readings)
+    self.info = self.controller.initial(k_info, cur, flight, goal_index,
+                                        mass, distance, readings)
     self.obs = self.controller.observe(self.info, readings)
     return self.obs
 

@@ -60,6 +60,7 @@ from quadchair import posture
 from quadchair import rewards
 from quadchair import scene
 from quadchair import sensors
+from quadchair import stair_mix
 from quadchair import stairs
 from quadchair import suspension
 from quadchair import variant
@@ -74,6 +75,9 @@ def default_config(task: str = "ascent") -> ml_collections.ConfigDict:
   c.stairs = ml_collections.ConfigDict(
       dict(vars(stairs.scene_spec("stairs")))
   )
+  # Staircases drawn per episode in place of `stairs` alone (stair_mix):
+  # straight flights of its length, no longer nor wider than it.
+  c.mix = stair_mix.default_config()
   c.ctrl_dt = 0.02  # s, policy decision period (the action is held)
   # s, TG + IK + PD target update period: every physics step (200 Hz). At
   # 50 Hz the PD targets jump every 20 ms and the open-loop trot falls 2.5x
@@ -161,22 +165,41 @@ def check_config(c) -> None:
 
 
 def _check_stairs(c) -> None:
-  """The staircase must build, and its tallest riser (the curriculum's or
-  the staircase's own) lie within the legs' reach: the TG's swing apex plus
-  the residual."""
-  tallest = max(curriculum.max_riser(c.curriculum), c.stairs.riser)
+  """The staircase (and a mix's) must build, and its tallest riser (the
+  curriculum's, the staircase's own or the mix's) lie within the legs'
+  reach: the TG's swing apex plus the residual."""
+  try:
+    spec = scene.spec_from(c.stairs.to_dict())
+  except stairs.StairError as e:
+    raise ValueError(f"env.stairs: {e}") from None
+  tallest = tallest_riser(c, spec)
   reach = c.gait.height + c.gait.residual_scale
   if tallest > reach + 1e-9:
     raise ValueError(
         f"a {tallest:g} m riser (env.curriculum.kick_max + top_riser_above,"
-        f" or env.stairs.riser) is above the legs' reach, env.gait.height +"
-        f" residual_scale = {reach:g} m: lower the riser")
+        f" env.stairs.riser or env.mix.max_riser) is above the legs' reach,"
+        f" env.gait.height + residual_scale = {reach:g} m: lower the riser")
+  if stair_mix.active(c.mix) and c.physics_model == "training":
+    raise ValueError(
+        "env.physics_model=training plans its broadphase on one layout of"
+        " the boxes, and env.mix slides them: use env.physics_model=full")
   try:
-    spec = scene.spec_from(c.stairs.to_dict())
     spec.replace(riser=max(spec.riser, tallest),
                  max_riser=max(spec.max_riser, tallest))
   except stairs.StairError as e:
     raise ValueError(f"env.stairs: {e}") from None
+
+
+def tallest_riser(c, spec: stairs.StairSpec) -> float:
+  """The tallest riser (m) the env will raise its boxes to: the
+  curriculum's, the staircase's own, or its mix's (StairError for a mix
+  that cannot be built)."""
+  tallest = max(curriculum.max_riser(c.curriculum), spec.riser)
+  if stair_mix.active(c.mix):
+    mix = stair_mix.entries(c.mix, spec, c.curriculum.kick_max)
+    tallest = max(tallest, stair_mix.max_riser(
+        mix, curriculum.max_riser(c.curriculum)))
+  return tallest
 
 
 class StairEnv:
@@ -195,14 +218,16 @@ class StairEnv:
     self._episode_steps = int(round(c.episode_length_s / c.ctrl_dt))
 
     spec = scene.spec_from(c.stairs.to_dict())
-    tallest = curriculum.max_riser(c.curriculum)  # the tallest it will see
+    tallest = tallest_riser(c, spec)  # the tallest it will see
     if spec.riser < tallest:
       spec = spec.replace(riser=tallest,
                           max_riser=max(spec.max_riser, tallest))
+    self._slide = stair_mix.active(c.mix)  # boxes and walls move per episode
     # The C MuJoCo model of this scene (the evaluator, trip and renderer
     # use it); the physics backend loads its own variant of the same MJCF.
     self.mj_model, built = scene.load(spec, c.task, sensors="mjcf+toe",
-                                      suspension=c.chair.suspension)
+                                      suspension=c.chair.suspension,
+                                      slide=self._slide)
     self.mj_model.opt.timestep = c.sim_dt
     self.ids = scene.Ids.resolve(self.mj_model, built)
     # kg the seat suspension carries besides the passenger.
@@ -373,7 +398,7 @@ class StairEnv:
     """
     c = self._config
     yaw = sensors.yaw_of(rot)
-    nav = self.arena.nav_direction(info["goal_index"], pos[:2])
+    nav = self.arena.nav_direction(info, pos[:2])
     twist = navigation.body_twist(nav, yaw)
     gs = gait.step(info["phase"], action, twist, self._travel_sign,
                    self._gait, c.tg_dt)
@@ -439,7 +464,7 @@ class StairEnv:
 
   def arrival_fade(self, info, xy):
     """The TG amplitude scale at plan point `xy` (arrival.fade)."""
-    distance = self.arena.goal_distance(info["goal_index"], xy)
+    distance = self.arena.goal_distance(info, xy)
     d = arrival.centre_distance(distance, xy, info["goal_center"],
                                 info["goal_half"])
     return arrival.fade(self._config.arrival, d)
@@ -489,13 +514,16 @@ class StairEnv:
                                self._passenger_mass0, info, readings)
 
   def scene_params(self, rng, cur: curriculum.State):
-    """Riser (m), goal index, passenger mass (kg) for a curriculum state."""
+    """The staircase (a stair_mix.Draw: its riser from the curriculum), the
+    goal index, passenger mass (kg) and goal distance (m) for a curriculum
+    state."""
     cc = self._config.curriculum
     p = curriculum.sample_scene(cc, cur.level, rng)
-    return p.riser, curriculum.goal_index(cc, cur.level), p.mass, p.distance
+    flight = self.arena.flight(p.riser, jax.random.fold_in(rng, 2))
+    return flight, curriculum.goal_index(cc, cur.level), p.mass, p.distance
 
-  def initial_info(self, rng, cur, riser, goal_index, mass, distance,
-                   readings, table=None) -> dict[str, Any]:
+  def initial_info(self, rng, cur, flight: stair_mix.Draw, goal_index, mass,
+                   distance, readings, table=None) -> dict[str, Any]:
     """Episode-start info (also used by the CPU evaluator)."""
     if table is None:
       table = curriculum.empty_table(self._config.curriculum)
@@ -533,9 +561,16 @@ class StairEnv:
         # until then) and the Wk filter starts at rest.
         "seat_hist": jp.zeros((2, 3)),
         "seat_wk": comfort.wk_filter_init(),
-        "riser": jp.asarray(riser, jp.float32),
+        "riser": jp.asarray(flight.riser, jp.float32),
+        # The episode's staircase: its tread and width (m), its entry in
+        # the mix (0 without one), and where its start, goals and fields
+        # lie against the env's own staircase (m, plan).
+        "tread": jp.asarray(flight.tread, jp.float32),
+        "width": jp.asarray(flight.width, jp.float32),
+        "stairs": jp.asarray(flight.kind, jp.int32),
+        "origin": a.origin(flight),
         "goal_index": jp.asarray(goal_index, jp.int32),
-        "goal_center": jp.asarray(a.goal_centers, jp.float32)[goal_index],
+        "goal_center": a.goal_at(goal_index, flight),
         "goal_half": jp.asarray(a.goal_halves, jp.float32)[goal_index],
         "mass": jp.asarray(mass, jp.float32),
         "distance": jp.asarray(distance, jp.float32),
@@ -550,8 +585,7 @@ class StairEnv:
         "truncation": jp.zeros(()),
         "time_out": jp.zeros(()),
     }
-    info["goal_distance"] = self.arena.goal_distance(info["goal_index"],
-                                                   readings.pos[:2])
+    info["goal_distance"] = self.arena.goal_distance(info, readings.pos[:2])
     return info
 
   # The judge's and the arena's functions that docs name on the env.
@@ -560,21 +594,21 @@ class StairEnv:
     """Tilt beyond the limit or a forbidden touch (`Judge.quick_fall`)."""
     return self.judge.quick_fall(info, data)
 
-  def touching(self, riser, geom_xpos, geom_xmat):
-    """A forbidden touch (`Judge.touching`)."""
-    return self.judge.touching(riser, geom_xpos, geom_xmat)
+  def touching(self, flight, geom_xpos, geom_xmat):
+    """A forbidden touch on staircase `flight` (`Judge.touching`)."""
+    return self.judge.touching(flight, geom_xpos, geom_xmat)
 
   def seat_site(self, data):
     """Seat site position (m) and z axis (`Judge.seat_site`)."""
     return self.judge.seat_site(data)
 
-  def start_qpos(self, rng, riser):
+  def start_qpos(self, rng, flight):
     """An episode's start posture (`Arena.start_qpos`)."""
-    return self.arena.start_qpos(rng, riser)
+    return self.arena.start_qpos(rng, flight)
 
-  def surface_height(self, riser, xy):
+  def surface_height(self, flight, xy):
     """Stair surface height (m) under `xy` (`Arena.surface_height`)."""
-    return self.arena.surface_height(riser, xy)
+    return self.arena.surface_height(flight, xy)
 
   # ------------------------------------------------------------------
   # Internals
@@ -589,7 +623,7 @@ class StairEnv:
                                    sensors="none" if on_mjx else "toe")
     else:
       model, _ = scene.load(spec, c.task, sensors="mjcf" if on_mjx else "toe",
-                            suspension=c.chair.suspension)
+                            suspension=c.chair.suspension, slide=self._slide)
     model.opt.timestep = c.sim_dt
     return physics.make(c.backend, model, self.ids, c.lidar, impl=c.impl,
                         nthread=c.mujoco_threads, layout=layout)
@@ -607,16 +641,16 @@ class StairEnv:
     rays to the caller (`physics.lidar`); `table`: the population's level
     table the episode carries on (empty if None)."""
     k_scene, k_start, rng = jax.random.split(rng, 3)
-    riser, goal_index, mass, distance = self.scene_params(k_scene, cur)
-    qpos = self.arena.start_qpos(k_start, riser)
+    flight, goal_index, mass, distance = self.scene_params(k_scene, cur)
+    qpos = self.arena.start_qpos(k_start, flight)
     data = self.physics.reset(
         qpos, jp.asarray(self._home_ctrl, jp.float32),
-        self.arena.mocap_pos(riser, goal_index), mass, active,
+        self.arena.mocap_pos(flight, goal_index), mass, active,
     )
     readings = self.physics.readings(data, lidar)._replace(
         toe_force=jp.zeros((4, 3))
     )
-    info = self.initial_info(rng, cur, riser, goal_index, mass, distance,
+    info = self.initial_info(rng, cur, flight, goal_index, mass, distance,
                              readings, table)
     return data, info, readings
 

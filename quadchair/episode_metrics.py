@@ -6,7 +6,10 @@ ended episode: its flags, return, length and parameters (`episode/<key>`,
 zero where the episode goes on, so the trainer's sum divided by the sum of
 `episode/done` is a mean over ended episodes: `ppo.Trainer.summarize`).
 Per population: what a reader needs to see the curriculum work
-(`population`). `zeros` gives reset's metrics, the same keys and shapes.
+(`population`). Per staircase of a mix (env.mix): how many ended episodes
+it held and how many succeeded (`stairs/<name>/episodes`, `/successes`;
+the trainer logs their share and success rate). `zeros` gives reset's
+metrics, the same keys and shapes.
 """
 
 import jax
@@ -32,6 +35,8 @@ def zeros(c: ml_collections.ConfigDict) -> dict[str, jax.Array]:
   fresh = {"level": jp.zeros((), jp.int32),
            "cur_table": curriculum.empty_table(c.curriculum)}
   m.update({k: jp.zeros(()) for k in population(c.curriculum, fresh)})
+  m.update({k: jp.zeros(()) for k in staircases(c, fresh, jp.zeros(()),
+                                                 jp.zeros(()))})
   m["seat/pitch"] = jp.zeros(())
   m["seat/roll"] = jp.zeros(())
   return m
@@ -64,8 +69,21 @@ def of_step(c: ml_collections.ConfigDict, info, out) -> dict[str, jax.Array]:
   m["curriculum/distance"] = info["distance"]
   m["curriculum/mass"] = info["mass"]
   m.update(population(c.curriculum, info))
+  m.update(staircases(c, info, d, values["success"]))
   m["seat/pitch"] = out["seat_pitch"]
   m["seat/roll"] = out["seat_roll"]
+  return m
+
+
+def staircases(c: ml_collections.ConfigDict, info, done,
+               success) -> dict[str, jax.Array]:
+  """Ended and successful episodes (0 or 1) per staircase of the mix."""
+  m = {}
+  for i, name in enumerate(c.mix.stairs):
+    on = (info.get("stairs", jp.zeros((), jp.int32)) == i).astype(
+        jp.float32)
+    m[f"stairs/{name}/episodes"] = done * on
+    m[f"stairs/{name}/successes"] = success * on
   return m
 
 

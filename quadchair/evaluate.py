@@ -122,6 +122,8 @@ def env_config(meta: dict, sc: Scenario):
   env.physics_model = "full"
   cur = env.curriculum
   cur.enabled = False
+  env.mix.stairs = ()  # one staircase: the trained one, or --stairs
+  env.mix.weights = ()
   if sc.stairs is not None:
     try:
       named = stairs.scene_spec(sc.stairs)
@@ -463,7 +465,7 @@ class Worker:
   def _arrows(self, info):
     d = self.sim.data
     pos = d.xpos[self.sim.ids.trunk] + np.array([0, 0, 0.45])
-    nav = np.asarray(self.sim.env.arena.nav_direction(info["goal_index"],
+    nav = np.asarray(self.sim.env.arena.nav_direction(info,
                                                     np.float32(pos[:2])))
     return [(pos, 0.6 * np.array([nav[0], nav[1], 0.0]), (0.1, 0.8, 0.1, 1))]
 

@@ -38,7 +38,7 @@ def observe(c: ml_collections.ConfigDict, arena: arena_lib.Arena,
   lidar = readings.lidar / c.lidar.max_range
   yaw = sensors.yaw_of(readings.rot)
   xy = readings.pos[:2]
-  twist = navigation.body_twist(arena.nav_direction(info["goal_index"], xy),
+  twist = navigation.body_twist(arena.nav_direction(info, xy),
                                 yaw)
   state = jp.concatenate([
       (info["residuals"] / gait_params.residual_scale).reshape(-1),
@@ -59,7 +59,7 @@ def observe(c: ml_collections.ConfigDict, arena: arena_lib.Arena,
       jp.cos(yaw) * goal_rel[0] + jp.sin(yaw) * goal_rel[1],
       -jp.sin(yaw) * goal_rel[0] + jp.cos(yaw) * goal_rel[1],
   ])
-  height = readings.pos[2] - arena.surface_height(info["riser"], xy)
+  height = readings.pos[2] - arena.surface_height(arena.flight_of(info), xy)
   seat_pitch, seat_roll = sensors.pitch_roll(readings.seat_rot)
   privileged = jp.concatenate([
       state,
@@ -68,7 +68,7 @@ def observe(c: ml_collections.ConfigDict, arena: arena_lib.Arena,
           height,
           info["riser"] / max(c.curriculum.kick_max, 0.01),
           info["mass"] / passenger_mass0,
-          arena.goal_distance(info["goal_index"], xy) / 7.0,
+          arena.goal_distance(info, xy) / 7.0,
           info["level"] / max(curriculum.num_levels(c.curriculum) - 1, 1),
           seat_pitch,
           seat_roll,

@@ -59,14 +59,15 @@ class Judge:
     self._seat_geom, self._seat_offset, self._seat_up = _seat_in_geom(
         model, ids)
 
-  def touching(self, riser, geom_xpos, geom_xmat):
-    """Trunk/chair/passenger touching stairs, floor or walls; legs walls."""
+  def touching(self, flight, geom_xpos, geom_xmat):
+    """Trunk/chair/passenger touching stairs, floor or walls; legs walls;
+    on the episode's staircase `flight` (a stair_mix.Draw)."""
     a = self._arena
     body = touch.world_points(self.body_samples, geom_xpos, geom_xmat)
     hit = touch.touching(body, self.body_samples.radius,
-                         a.box_centers(riser), a.solid, floor=True)
+                         a.box_centers(flight), a.solid, floor=True)
     if a.wall_centers.shape[0]:
-      walls = jp.asarray(a.wall_centers)
+      walls = a.walls_at(flight)
       legs = touch.world_points(self.leg_samples, geom_xpos, geom_xmat)
       hit = hit | touch.touching(body, self.body_samples.radius, walls,
                                  a.walls, floor=False)
@@ -80,7 +81,7 @@ class Judge:
     rot = data.xmat[self._trunk]
     fell = rot[2, 2] < math.cos(math.radians(tc.max_tilt_deg))
     if tc.touch:
-      fell = fell | self.touching(info["riser"], data.geom_xpos,
+      fell = fell | self.touching(self._arena.flight_of(info), data.geom_xpos,
                                   data.geom_xmat)
     return fell
 
@@ -103,7 +104,7 @@ class Judge:
     """
     c = self._config
     xy = readings.pos[:2]
-    nav = self._arena.nav_direction(info["goal_index"], xy)
+    nav = self._arena.nav_direction(info, xy)
     yaw = sensors.yaw_of(readings.rot)
     twist = navigation.body_twist(nav, yaw)
     s = self._travel_sign
@@ -118,7 +119,8 @@ class Judge:
     speed = jp.linalg.norm(readings.lin_vel)
     held = arrival.update_hold(c.arrival, info["held"], in_goal, speed)
     fell = tilt > math.radians(c.termination.max_tilt_deg)
-    touched = self.touching(info["riser"], data.geom_xpos, data.geom_xmat)
+    touched = self.touching(self._arena.flight_of(info), data.geom_xpos,
+                            data.geom_xmat)
     if c.termination.touch:
       fell = fell | touched
     b = self._arena.bounds
@@ -135,7 +137,7 @@ class Judge:
         c.reward, readings.lin_vel, ang_vel_world, nav, heading_error,
         success, fell, speed_scale=info["fade"]
     )
-    goal_distance = self._arena.goal_distance(info["goal_index"], xy)
+    goal_distance = self._arena.goal_distance(info, xy)
     seat_pitch, seat_roll = sensors.pitch_roll(readings.seat_rot)
     foot_vel = (readings.toe_pos - info["prev_toe_pos"]) / c.ctrl_dt
     stance = ~gait.swing_mask(info["phase"])

@@ -472,7 +472,9 @@ class Trainer:
 
   def summarize(self, sums, loss_metrics) -> dict[str, float]:
     """Per-iteration means: per-step metrics over all steps, episode
-    metrics over the episodes that ended."""
+    metrics over the episodes that ended; a `P/episodes`, `P/successes`
+    pair of counts (a staircase's, `stairs/NAME`) gives `P/share` of the
+    ended episodes and `P/success`, their success rate."""
     sums = jax.tree_util.tree_map(lambda x: float(np.asarray(x)[0]), sums)
     steps = float(self.steps_per_iteration)
     episodes = sums.get("episode/done", 0.0)
@@ -480,7 +482,15 @@ class Trainer:
     for k, v in sums.items():
       if k == "episode/done":
         continue
-      if k.startswith("episode/"):
+      if k.endswith("/successes"):
+        prefix = k[:-len("/successes")]
+        ended = sums.get(f"{prefix}/episodes", 0.0)
+        out[f"{prefix}/success"] = v / ended if ended else float("nan")
+        out[f"{prefix}/share"] = (ended / episodes if episodes
+                                  else float("nan"))
+      elif k.endswith("/episodes") and f"{k[:-9]}/successes" in sums:
+        continue
+      elif k.startswith("episode/"):
         out[k] = v / episodes if episodes else float("nan")
       else:
         out[k] = v / steps

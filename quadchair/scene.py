@@ -91,12 +91,14 @@ def load(
     robot_xml: pathlib.Path = constants.ROBOT_XML,
     sensors: str = "mjcf",
     suspension=None,
+    slide: bool = False,
 ):
   """Returns (MjModel, StairScene) for a staircase and task.
 
   `sensors` picks one of SENSOR_SETS (MJX accepts only "mjcf": it has no
   net-force contact sensor). `suspension`, a chair.suspension config, adds
   the seat suspension where it is enabled (`quadchair.suspension`).
+  `slide` makes the walls mocap bodies too (`stairs.to_mjcf`).
   """
   if task not in ("ascent", "descent"):
     raise ValueError(f"unknown task {task!r}: use 'ascent' or 'descent'")
@@ -105,7 +107,8 @@ def load(
   spec = spec_from(stair)
   built = stairs.build(spec)
   name = stair if isinstance(stair, str) else spec.kind
-  xml = stairs.to_mjcf(built, name, task, robot_file=robot_xml.name)
+  xml = stairs.to_mjcf(built, name, task, robot_file=robot_xml.name,
+                       slide=slide)
   sprung = suspension is not None and suspension.enabled
   if sensors == "mjcf" and not sprung:
     model = compile_xml(xml, _robot_assets(robot_xml), f"scene {name!r}")
@@ -133,6 +136,7 @@ def load_spec(
     task: stairs.Task = "ascent",
     robot_xml: pathlib.Path = constants.ROBOT_XML,
     suspension=None,
+    slide: bool = False,
 ):
   """Returns (MjSpec, StairScene): the editable scene of `load` with the
   sensors "mjcf+toe" (and the seat `suspension` where it is enabled), from
@@ -142,7 +146,8 @@ def load_spec(
   spec = spec_from(stair)
   built = stairs.build(spec)
   name = stair if isinstance(stair, str) else spec.kind
-  xml = stairs.to_mjcf(built, name, task, robot_file=robot_xml.name)
+  xml = stairs.to_mjcf(built, name, task, robot_file=robot_xml.name,
+                       slide=slide)
   head, tail = xml.rsplit("</mujoco>", 1)
   xml = head + toe_contact_sensors() + "</mujoco>" + tail
   try:
@@ -180,6 +185,9 @@ class Ids:
   # in that order): (0,), (1,) or (2,)
   horizontal_act: np.ndarray
   box_mocap: np.ndarray  # (nbox,) mocap ids of StairScene.solid_boxes
+  # (nwall,) mocap ids of StairScene.wall_boxes where the walls slide
+  # (`load(slide=True)`); empty where they are static geoms.
+  wall_mocap: np.ndarray
   goal_mocap: int
   body_geoms: np.ndarray  # geoms whose touching the stairs is a failure
 
@@ -243,6 +251,11 @@ class Ids:
         box_mocap=np.array([
             model.body_mocapid[body(b.name)] for b in built.solid_boxes
         ]),
+        wall_mocap=np.array([
+            model.body_mocapid[i] for i in (
+                mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, b.name)
+                for b in built.wall_boxes) if i >= 0
+        ], int),
         goal_mocap=int(model.body_mocapid[body(constants.GOAL_BODY)]),
         body_geoms=np.array(body_geoms),
     )
@@ -284,14 +297,42 @@ def box_tops(levels, top_offsets, riser):
   return jp.where(top < stairs.MIN_STEP, stairs.SUNK_TOP, top)
 
 
-def box_centers(built: stairs.StairScene, riser):
-  """(nbox, 3) box centres for a riser height (m); numpy or jax riser."""
+def box_centers(built: stairs.StairScene, riser, tread=None, width=None):
+  """(nbox, 3) box centres for a riser height (m); numpy or jax riser.
+
+  `tread` and `width` (m), where given, slide the boxes to that flight's
+  (`stairs.Box.tread_shift`; a staircase mix, quadchair.stair_mix)."""
   import jax.numpy as jp  # pylint: disable=import-outside-toplevel
 
   boxes = built.solid_boxes
-  xy = np.array([b.center_xy for b in boxes]).reshape(-1, 2)
   level = np.array([b.level for b in boxes], float)
   offset = np.array([b.top_offset for b in boxes], float)
   half = np.array([b.half_size[2] for b in boxes], float)
   z = box_tops(level, offset, riser) - half
-  return jp.concatenate([jp.asarray(xy), z[:, None]], axis=1)
+  xy = _slid_xy(built, boxes, tread, width)
+  return jp.concatenate([xy, z[:, None]], axis=1)
+
+
+def wall_centers(built: stairs.StairScene, tread=None, width=None):
+  """(nwall, 3) wall centres (m) at the spec's riser, slid like
+  `box_centers` where `tread` and `width` are given."""
+  import jax.numpy as jp  # pylint: disable=import-outside-toplevel
+
+  boxes = built.wall_boxes
+  z = np.array([b.center(built.spec.riser)[2] for b in boxes], float)
+  xy = _slid_xy(built, boxes, tread, width)
+  return jp.concatenate([xy, jp.asarray(z).reshape(-1, 1)], axis=1)
+
+
+def _slid_xy(built, boxes, tread, width):
+  """(n, 2) plan centres of `boxes`, slid to `tread` and `width` (m)."""
+  import jax.numpy as jp  # pylint: disable=import-outside-toplevel
+
+  xy = jp.asarray(np.array([b.center_xy for b in boxes]).reshape(-1, 2))
+  if tread is not None:
+    shift = np.array([b.tread_shift for b in boxes], float)
+    xy = xy.at[:, 0].add(shift * (tread - built.spec.tread))
+  if width is not None:
+    shift = np.array([b.width_shift for b in boxes], float)
+    xy = xy.at[:, 1].add(shift * (width - built.spec.width))
+  return xy

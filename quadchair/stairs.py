@@ -55,6 +55,11 @@ class Box:
   role: Role
   level: int  # risers below the top face
   top_offset: float = 0.0  # m above level * riser (walls)
+  # Where a staircase mix slides the box per episode (quadchair.stair_mix):
+  # its centre moves by tread_shift * (tread - spec.tread) along x and by
+  # width_shift * (width - spec.width) along y (m per m).
+  tread_shift: float = 0.0
+  width_shift: float = 0.0
 
   def center(self, riser: float) -> tuple[float, float, float]:
     top = self.level * riser + self.top_offset
@@ -228,6 +233,10 @@ class StairScene:
   goals: dict[str, GoalBox]
   # Plan-view bounds of everything walkable: (xmin, xmax, ymin, ymax).
   bounds: tuple[float, float, float, float]
+  # A task's start (and so its goals) moves along x by this many times the
+  # change of tread when a staircase mix slides the boxes (m per m).
+  start_tread_shift: dict[str, float] = dataclasses.field(
+      default_factory=dict)
 
   @property
   def solid_boxes(self) -> tuple[Box, ...]:
@@ -315,6 +324,7 @@ def _straight(spec: StairSpec) -> StairScene:
             0.0,
             "step",
             k,
+            tread_shift=k - 1,  # its nosing; the next step hides the rest
         )
     )
   x_land = (spec.num_steps - 1) * t
@@ -327,6 +337,7 @@ def _straight(spec: StairSpec) -> StairScene:
             0.0,
             "landing",
             n,
+            tread_shift=n - 1,
         )
     )
   x0, x1 = -spec.floor_length, x_land + spec.landing_length
@@ -346,7 +357,8 @@ def _straight(spec: StairSpec) -> StairScene:
         "floor_length/landing_length too short for the 7 m goals: lengthen"
         " them"
     )
-  return StairScene(spec, tuple(boxes), starts, goals, (x0, x1, -w / 2, w / 2))
+  return StairScene(spec, tuple(boxes), starts, goals, (x0, x1, -w / 2, w / 2),
+                    {"ascent": 0.0, "descent": float(spec.num_steps - 1)})
 
 
 def _corridor_walls(spec, x0, x1, yc, w, n):
@@ -368,11 +380,14 @@ def _corridor_walls(spec, x0, x1, yc, w, n):
             "wall",
             n,
             top,
+            width_shift=side / 2,
         )
     )
-  for x, name in ((x0 - th / 2, "wall_start"), (x1 + th / 2, "wall_end")):
+  for x, name, shift in ((x0 - th / 2, "wall_start", 0),
+                         (x1 + th / 2, "wall_end", spec.num_steps - 1)):
     walls.append(
-        Box(name, (x, yc), (th / 2, hw, hz), 0.0, "wall", n, top)
+        Box(name, (x, yc), (th / 2, hw, hz), 0.0, "wall", n, top,
+            tread_shift=shift)
     )
   return walls
 
@@ -544,11 +559,13 @@ def to_mjcf(
     name: str = "stairs",
     task: Task = "ascent",
     robot_file: str = constants.ROBOT_XML.name,
+    slide: bool = False,
 ) -> str:
   """MJCF of the scene with the robot standing at the `task` start (home).
 
   Steps and landings are mocap bodies (per-env riser changes move them);
-  walls are static, non-colliding boxes. The keyframe `home` holds the
+  walls are static, non-colliding boxes, or mocap bodies too where `slide`
+  (a staircase mix moves them per episode). The keyframe `home` holds the
   robot's home posture at the start pose and every mocap body's pose.
   """
   from quadchair import posture  # pylint: disable=import-outside-toplevel
@@ -558,15 +575,16 @@ def to_mjcf(
   for b in scene.boxes:
     cx, cy, cz = b.center(riser)
     q = (math.cos(b.yaw / 2), 0.0, 0.0, math.sin(b.yaw / 2))
-    if b.role == "wall":
+    if b.role == "wall" and not slide:
       lines.append(
           f'    <geom name="{b.name}" class="wall" pos="{_fmt(cx, cy, cz)}"'
           f' quat="{_fmt(*q)}" size="{_fmt(*b.half_size)}"/>'
       )
       continue
+    cls = "wall" if b.role == "wall" else "stair"
     lines.append(
         f'    <body name="{b.name}" mocap="true" pos="{_fmt(cx, cy, cz)}"'
-        f' quat="{_fmt(*q)}">\n      <geom name="{b.name}" class="stair"'
+        f' quat="{_fmt(*q)}">\n      <geom name="{b.name}" class="{cls}"'
         f' size="{_fmt(*b.half_size)}"/>\n    </body>'
     )
     mpos += [cx, cy, cz]

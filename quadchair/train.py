@@ -55,17 +55,20 @@ LAYOUT_KEYS = ("ppo.batch_size", "ppo.num_minibatches",
                "ppo.desired_kl", "ppo.min_learning_rate",
                "ppo.max_learning_rate")
 # What success means (env.arrival) may change too: a run started under
-# the paper's entry rule goes on under it, or switches to arrival.
+# the paper's entry rule goes on under it, or switches to arrival. So may
+# the staircases drawn (env.mix, and the preset's name with it): a policy
+# fine-tuned on a staircase mix.
 RESUMABLE_CHANGES = ("ppo.num_timesteps", "train.", "env.mujoco_threads",
                      "cpu.", "env.reward.scales.", "env.arrival",
-                     "ppo.entropy_cost") + LAYOUT_KEYS + CHAIR_RULE
+                     "ppo.entropy_cost", "name") + LAYOUT_KEYS + CHAIR_RULE
 # Of those, the ones that change what is learnt: printed on resume.
 PRINTED_CHANGES = ("env.reward.scales.", "env.arrival", "ppo.entropy_cost",
-                   "ppo.num_updates_per_batch",
+                   "ppo.num_updates_per_batch", "env.mix",
                    "ppo.learning_rate_schedule") + CHAIR_RULE
 # Keys whose change resumes the policy on fresh envs (another backend,
-# another env count: the saved env state does not fit).
-FRESH_ENV_CHANGES = ("env.backend", "ppo.num_envs", "ppo.max_devices")
+# another env count, another scene: the saved env state does not fit).
+FRESH_ENV_CHANGES = ("env.backend", "ppo.num_envs", "ppo.max_devices",
+                     "env.mix")
 
 
 class Stop:

@@ -572,7 +572,7 @@ class Climber:
     distance = curriculum.goal_distances(cc)[goal_index]
     readings = self._ctl.readings(rec.model, rec.data, rec.ids)._replace(
         toe_force=np.zeros((4, 3), np.float32))
-    self.info = self._ctl.initial(rng, cur, jp.float32(riser),
+    self.info = self._ctl.initial(rng, cur, self.env.arena.fixed(riser),
                                   jp.int32(goal_index), jp.float32(mass),
                                   jp.float32(distance), readings)
     return self._ctl.observe(self.info, readings)
@@ -1001,7 +1001,7 @@ class Trip:
     m.body_inertia[:] = self.env.mj_model.body_inertia
     scene.set_passenger_mass(m, self.ids, self.cfg.mass)
     d.mocap_pos[:] = np.asarray(self.env.arena.mocap_pos(
-        jp.float32(self.riser), jp.int32(self.goal_index)))
+        self.env.arena.fixed(self.riser), jp.int32(self.goal_index)))
 
   def _settle_unrecorded(self, seconds: float, before_step=None):
     m, d = self.model, self.data
@@ -1030,8 +1030,8 @@ class Trip:
     m, d = self.model, self.data
     self._walk_feet = None
     mujoco.mj_resetData(m, d)
-    d.qpos[:] = np.asarray(self.env.start_qpos(jax.random.PRNGKey(0),
-                                               jp.float32(self.riser)))
+    d.qpos[:] = np.asarray(self.env.start_qpos(
+        jax.random.PRNGKey(0), self.env.arena.fixed(self.riser)))
     d.qpos[0], d.qpos[1] = x, 0.0
     d.qpos[2] = self.floor_z(x) + self.env.stand_height
     d.qpos[3:7] = (1.0, 0.0, 0.0, 0.0)

@@ -317,11 +317,12 @@ def derive(spec: mujoco.MjSpec, full: mujoco.MjModel,
 
 
 def load(stair, task, chair_cfg, sensors: str = "toe",
-         robot_xml=constants.ROBOT_XML):
+         robot_xml=constants.ROBOT_XML, slide: bool = False):
   """(variant MjModel, Layout) of a staircase scene for a task and chair
-  config (the held chair pose differs between them)."""
+  config (the held chair pose differs between them); `slide` as in
+  `scene.load`."""
   spec, _ = scene.load_spec(stair, task, robot_xml,
-                            suspension=chair_cfg.suspension)
+                            suspension=chair_cfg.suspension, slide=slide)
   try:
     full = spec.compile()
     held = held_joints(chair_cfg, task == "descent", start_pose(full))

@@ -73,9 +73,10 @@ def test_step_is_mj_step_bit_for_bit(env):
   MjData loop exactly: state, kinematics, toe forces and LiDAR."""
   p = env.physics
   keys = jax.random.split(jax.random.PRNGKey(3), N)
-  qpos = jax.vmap(lambda k: env.start_qpos(k, 0.12))(keys)
+  flight = env.arena.fixed(0.12)
+  qpos = jax.vmap(lambda k: env.start_qpos(k, flight))(keys)
   batch = lambda x: jp.broadcast_to(x, (N,) + jp.shape(x))
-  mocap = batch(env.arena.mocap_pos(0.12, 1))
+  mocap = batch(env.arena.mocap_pos(flight, 1))
   home = batch(jp.asarray(env._home_ctrl, jp.float32))  # pylint: disable=protected-access
   mass = jp.full((N,), 35.0)
   data = jax.jit(jax.vmap(p.reset))(qpos, home, mocap, mass)

@@ -17,7 +17,9 @@
 # back). TASKS="ascent" trains one task only. A run named TASK_TAG trains
 # TASK with the overrides in $EXTRA_TAG added (several settings side by
 # side, e.g. TASKS="ascent_a ascent_b" EXTRA_a=... EXTRA_b=...), resuming
-# from .device_carry/TASK_TAG.tgz or else TASK.tgz, and packs TASK_TAG.tgz.
+# from .device_carry/TASK_TAG.tgz or else TASK.tgz, and packs TASK_TAG.tgz;
+# where experiments/configs/TASK_TAG.py exists (ascent_stairs), that preset
+# trains instead, with the overrides in $EXTRA_TASK_TAG.
 # CPU test: DEVICE_JOB_CPU=1 skips the wheel install; RUNS and CARRY
 # replace ./runs and ./.device_carry (see tests/test_device_job.py).
 set -uo pipefail
@@ -60,7 +62,10 @@ unpack() {  # unpack NAME TGZ: the pack's one top folder becomes runs/NAME
 }
 for task in "${tasks[@]}"; do
   preset=${task%%_*}; extra=()
-  if [[ "$task" == *_* ]]; then
+  if [[ -f "experiments/configs/$task.py" ]]; then
+    preset=$task  # a preset of its own (e.g. ascent_stairs)
+    var="EXTRA_$task"; read -r -a extra <<< "${!var:-}"
+  elif [[ "$task" == *_* ]]; then
     var="EXTRA_${task#*_}"; read -r -a extra <<< "${!var:-}"
   fi
   resume=()

@@ -158,7 +158,7 @@ def clearance(env, riser, geom_xpos, geom_xmat):
   pl = touch.world_points(legs, geom_xpos, geom_xmat)
   to_stairs = jp.full(len(geoms), jp.inf)
   if solid.half.shape[0]:
-    d = touch.box_distance(pb, a.box_centers(riser), solid)
+    d = touch.box_distance(pb, a.box_centers(a.fixed(riser)), solid)
     to_stairs = per_geom(jp.min(d, axis=1) - body.radius, seg_body)
   to_floor = per_geom(pb[:, 2] - body.radius, seg_body)
   to_walls = jp.full(len(geoms), jp.inf)
@@ -183,10 +183,12 @@ class Probe:
     self.names = [geom_name(env.mj_model, g) for g in self.geoms]
     self.n_body = len(env.ids.body_geoms)
     self.check = jax.jit(
-        lambda r, x, m: (env.touching(r, x, m), clearance(env, r, x, m)))
+        lambda r, x, m: (env.touching(env.arena.fixed(r), x, m),
+                         clearance(env, r, x, m)))
     self.pitch = jax.jit(lambda rot: sensors.pitch_roll(rot)[0])
-    self.surface = jax.jit(env.surface_height)
-    self.start = jax.jit(env.start_qpos)
+    fixed = env.arena.fixed  # the env's own staircase at a riser
+    self.surface = jax.jit(lambda r, xy: env.surface_height(fixed(r), xy))
+    self.start = jax.jit(lambda k, r: env.start_qpos(k, fixed(r)))
 
   def look(self, riser, data: mujoco.MjData):
     """(env.touching, (3, G) clearance to SURFACES) of `data`."""

@@ -118,14 +118,13 @@ def pieces(e: env_lib.StairEnv):
   def touching(s, a, ctrl):
     del a, ctrl
     d = s.pipeline_state
-    return e.touching(s.info["riser"], d.geom_xpos, d.geom_xmat)
+    return e.touching(e.arena.flight_of(s.info), d.geom_xpos, d.geom_xmat)
 
   def navigation(s, a, ctrl):
     del a, ctrl
     xy = s.pipeline_state.xpos[trunk, :2]
-    goal = s.info["goal_index"]
-    return (e.arena.nav_direction(goal, xy),
-            e.arena.goal_distance(goal, xy))
+    return (e.arena.nav_direction(s.info, xy),
+            e.arena.goal_distance(s.info, xy))
 
   def reset(s, a, ctrl):
     del a, ctrl

@@ -389,19 +389,19 @@ def walk_states(env, model, layout, level, seed, std, seconds, probe):
   d = mujoco.MjData(model)
   cur = curriculum.State(jp.int32(level), jp.int32(0), jp.int32(0))
   k_scene, k_start, k_info = jax.random.split(jax.random.PRNGKey(seed), 3)
-  riser, goal, mass, dist = env.scene_params(k_scene, cur)
+  flight, goal, mass, dist = env.scene_params(k_scene, cur)
   scene.set_passenger_mass(model, ids, float(mass))
   mujoco.mj_resetDataKeyframe(model, d, 0)
-  qpos = np.asarray(env.start_qpos(k_start, riser), np.float64)
+  qpos = np.asarray(env.start_qpos(k_start, flight), np.float64)
   d.qpos[:] = qpos if layout is None else layout.to_variant_qpos(qpos)
-  d.mocap_pos[:] = np.asarray(env.arena.mocap_pos(riser, goal))
+  d.mocap_pos[:] = np.asarray(env.arena.mocap_pos(flight, goal))
   mujoco.mj_forward(model, d)
   readings = sensors.Readings(
       pos=d.xpos[ids.trunk], rot=d.xmat[ids.trunk].reshape(3, 3),
       **{k: np.zeros(1) for k in sensors.Readings._fields
          if k not in ("pos", "rot", "toe_pos")},
       toe_pos=d.xpos[list(ids.toe_bodies)])
-  info = ctl.initial(k_info, cur, riser, goal, mass, dist, readings)
+  info = ctl.initial(k_info, cur, flight, goal, mass, dist, readings)
   noise = np.random.default_rng(seed)
   for _ in range(int(round(seconds / c.ctrl_dt))):
     action = (std * noise.standard_normal(env.action_size)).astype(np.float32)
