@@ -200,3 +200,23 @@ def test_a_staircase_the_mix_cannot_hold_is_refused_at_start():
   c.physics_model = "training"
   with pytest.raises(ValueError, match="env.physics_model=full"):
     env_lib.check_config(c)
+
+
+def test_trainer_logs_each_staircase_share_and_success():
+  from quadchair import ppo  # pylint: disable=import-outside-toplevel
+  import types  # pylint: disable=import-outside-toplevel
+
+  sums = {k: np.array([v]) for k, v in {
+      "episode/done": 10.0, "episode/success": 5.0, "reward/goal": 50.0,
+      "stairs/narrow/episodes": 4.0, "stairs/narrow/successes": 1.0,
+      "stairs/straight/episodes": 6.0, "stairs/straight/successes": 4.0,
+      "curriculum/top_episodes": 300.0}.items()}
+  out = ppo.Trainer.summarize(types.SimpleNamespace(steps_per_iteration=100),
+                              sums, {})
+  assert out["stairs/narrow/share"] == pytest.approx(0.4)
+  assert out["stairs/narrow/success"] == pytest.approx(0.25)
+  assert out["stairs/straight/success"] == pytest.approx(4 / 6)
+  assert "stairs/narrow/episodes" not in out
+  assert out["episode/success"] == pytest.approx(0.5)
+  assert out["reward/goal"] == pytest.approx(0.5)
+  assert out["curriculum/top_episodes"] == pytest.approx(3.0)
