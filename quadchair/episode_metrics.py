@@ -32,7 +32,7 @@ def zeros(c: ml_collections.ConfigDict) -> dict[str, jax.Array]:
     m[f"episode/{k}"] = jp.zeros(())
   for k in ("level", "riser", "distance", "mass"):
     m[f"curriculum/{k}"] = jp.zeros(())
-  fresh = {"level": jp.zeros((), jp.int32),
+  fresh = {"level": jp.zeros((), jp.int32), "stairs": jp.zeros((), jp.int32),
            "cur_table": curriculum.empty_table(c.curriculum)}
   m.update({k: jp.zeros(()) for k in population(c.curriculum, fresh)})
   m.update({k: jp.zeros(()) for k in staircases(c, fresh, jp.zeros(()),
@@ -80,8 +80,7 @@ def staircases(c: ml_collections.ConfigDict, info, done,
   """Ended and successful episodes (0 or 1) per staircase of the mix."""
   m = {}
   for i, name in enumerate(c.mix.stairs):
-    on = (info.get("stairs", jp.zeros((), jp.int32)) == i).astype(
-        jp.float32)
+    on = (info["stairs"] == i).astype(jp.float32)
     m[f"stairs/{name}/episodes"] = done * on
     m[f"stairs/{name}/successes"] = success * on
   return m
