@@ -110,6 +110,23 @@ class Arena:
     return stair_mix.Draw(info["stairs"], info["riser"], info["tread"],
                           info["width"])
 
+  def episode_info(self, flight: stair_mix.Draw, goal_index) -> dict:
+    """The info entries that describe an episode's staircase and goal
+    (`flight_of` reads the staircase back)."""
+    return {
+        "riser": jp.asarray(flight.riser, jp.float32),
+        # Its tread and width (m), its entry in the mix (0 without one),
+        # and where its start, goals and fields lie against the env's own
+        # staircase (m, plan).
+        "tread": jp.asarray(flight.tread, jp.float32),
+        "width": jp.asarray(flight.width, jp.float32),
+        "stairs": jp.asarray(flight.kind, jp.int32),
+        "origin": self.origin(flight),
+        "goal_index": jp.asarray(goal_index, jp.int32),
+        "goal_center": self.goal_at(goal_index, flight),
+        "goal_half": jp.asarray(self.goal_halves, jp.float32)[goal_index],
+    }
+
   def origin(self, flight: stair_mix.Draw):
     """(2,) m: where the episode's start, goals and fields lie against the
     env's own staircase (its descent starts on a landing that shorter

@@ -265,6 +265,19 @@ def record(c, table: Table, new: Table) -> Table:
   return Table(episodes, successes, passed.astype(jp.float32))
 
 
+def share(c, tables: Table, level, done, success, axis_name=None) -> Table:
+  """The level table every env of a batch carries (`tables`, [envs, ...],
+  all alike) after the episodes that ended in this step ([envs]; over
+  `axis_name`'s devices too): one population's outcomes for all resets."""
+  new = counts(c, level, done, success)
+  if axis_name is not None:
+    new = jax.lax.psum(new, axis_name)
+  old = jax.tree_util.tree_map(lambda x: x[0], tables)
+  table = record(c, old, new)
+  return jax.tree_util.tree_map(lambda t, x: jp.broadcast_to(t, x.shape),
+                                table, tables)
+
+
 def success_rate(table: Table) -> jax.Array:
   """Per-level success rate (NaN where a level has no episodes yet)."""
   return jp.where(table.episodes > 0,

@@ -23,17 +23,16 @@ C MuJoCo on a thread pool called from the same jitted step, for CPUs. The
 env composes its parts, each in its own module:
 
   arena.Arena             staircase, goals and navigation fields, start pose
+  control.ControlLaw      action -> actuator targets: TG, IK, chair rule
   observation.observe     policy and critic observations
   outcome.Judge           reward terms, termination, touch checks
   episode_metrics         what each step logs in `State.metrics`
 
-and keeps the control (`control`: TG, IK, chair rule) and the episode's
-info. The per-decision functions (`control`, `quick_fall`, `finish_step`,
+and keeps the Brax interface, the step's order and the episode's info. The per-decision functions (`control`, `quick_fall`, `finish_step`,
 `initial_info`, `observe`) are public and backend-free: the CPU MuJoCo
 evaluator calls the same ones (`cpu_sim.Controller`).
 """
 
-import math
 from typing import Any
 
 from brax.envs.base import State
@@ -47,12 +46,11 @@ from quadchair import arena as arena_lib
 from quadchair import arrival
 from quadchair import chair
 from quadchair import comfort
-from quadchair import constants
+from quadchair import control
 from quadchair import curriculum
 from quadchair import episode_metrics
 from quadchair import gait
 from quadchair import kinematics
-from quadchair import navigation
 from quadchair import observation
 from quadchair import outcome
 from quadchair import physics
@@ -62,7 +60,6 @@ from quadchair import scene
 from quadchair import sensors
 from quadchair import stair_mix
 from quadchair import stairs
-from quadchair import suspension
 from quadchair import variant
 
 TASKS = ("ascent", "descent")
@@ -209,8 +206,7 @@ class StairEnv:
     c = default_config() if config is None else config
     check_config(c)
     self._config = c
-    self._descent = c.task == "descent"
-    self._travel_sign = -1.0 if self._descent else 1.0
+    self._travel_sign = -1.0 if c.task == "descent" else 1.0
     self._gait = gait.GaitParams.from_config(c.gait)
     self._action_size = gait.action_size(self._gait)
     self._n_substeps = int(round(c.tg_dt / c.sim_dt))
@@ -230,21 +226,14 @@ class StairEnv:
                                       slide=self._slide)
     self.mj_model.opt.timestep = c.sim_dt
     self.ids = scene.Ids.resolve(self.mj_model, built)
-    # kg the seat suspension carries besides the passenger.
-    self._sprung_structure = suspension.structure_mass(
-        self.mj_model, self.ids.seat_body, self.ids.passenger)
     self.chair_plant = chair.plant(self.mj_model, self.ids.seat_body)
-    slide = self.chair_plant.slide_dof
-    self._slide_damping = (float(self.mj_model.dof_damping[slide])
-                           if slide >= 0 else 0.0)
     self.geometry = kinematics.LegGeometry.from_model(self.mj_model)
     self.physics = self._make_physics(spec)
 
     # Episodes start in the (shifted) home stance.
-    self._stance = posture.NOMINAL_FEET + np.array([c.stance_shift_x, 0, 0])
-    self._stance[:, 2] = -c.stance_depth
-    home_qpos, self._home_ctrl = _home_pose(c, self.mj_model, self.ids,
-                                            self._stance, self.geometry)
+    self._stance = control.stance_feet(c)
+    home_qpos, self._home_ctrl = control.home_pose(
+        c, self.mj_model, self.ids, self._stance, self.geometry)
     # Trunk origin above the walking surface in that stance (m).
     self._stand_height = c.stance_depth + stairs.TOE_RADIUS
 
@@ -253,6 +242,10 @@ class StairEnv:
                                  home_qpos, self._stand_height)
     self.judge = outcome.Judge(c, self.mj_model, self.ids, self.arena,
                                self._travel_sign, self._episode_steps)
+    # The action -> actuator targets at each TG update.
+    self.control_law = control.ControlLaw(
+        c, self.mj_model, self.ids, self.arena, self.geometry,
+        self.chair_plant, self._stance)
     # kg, the model's passenger: the scale of the observed mass.
     self._passenger_mass0 = float(self.mj_model.body_mass[self.ids.passenger])
 
@@ -373,101 +366,22 @@ class StairEnv:
     ([envs, ...], and over `axis_name`'s devices) into the level table each
     env carries, so every reset draws from the population's outcomes (the
     trainer calls it after each vmapped `step`)."""
-    cc = self._config.curriculum
     m = state.metrics
     level = jp.round(m["episode/level"]).astype(jp.int32)  # ended episodes'
-    new = curriculum.counts(cc, level, state.done > 0, m["episode/success"])
-    if axis_name is not None:
-      new = jax.lax.psum(new, axis_name)
-    old = jax.tree_util.tree_map(lambda x: x[0], state.info["cur_table"])
-    table = curriculum.record(cc, old, new)
-    shared = jax.tree_util.tree_map(
-        lambda t, x: jp.broadcast_to(t, x.shape), table,
-        state.info["cur_table"])
-    return state.replace(info={**state.info, "cur_table": shared})
+    table = curriculum.share(self._config.curriculum, state.info["cur_table"],
+                             level, state.done > 0, m["episode/success"],
+                             axis_name)
+    return state.replace(info={**state.info, "cur_table": table})
 
   # ------------------------------------------------------------------
   # One decision, shared with the CPU evaluator (cpu_sim.Controller)
   # ------------------------------------------------------------------
 
   def control(self, info, pos, rot, action, fb: chair.Feedback):
-    """Actuator targets for `action` given the trunk pose (world) and the
-    chair's measurements (`chair.feedback` of the data).
-
-    Returns the (nu,) ctrl vector and the info entries the step updates.
+    """(ctrl (nu,), info updates) for `action` at one TG update, given the
+    trunk pose (world) and the chair's measurements (`control.ControlLaw`).
     """
-    c = self._config
-    yaw = sensors.yaw_of(rot)
-    nav = self.arena.nav_direction(info, pos[:2])
-    twist = navigation.body_twist(nav, yaw)
-    gs = gait.step(info["phase"], action, twist, self._travel_sign,
-                   self._gait, c.tg_dt)
-    ramp = jp.clip((info["tg_step"] + 1) * c.tg_dt / max(c.gait_ramp_s, 1e-6),
-                   0.0, 1.0)
-    residuals = gs.residuals
-    if c.residual_filter_s > 0:
-      alpha = 1.0 - math.exp(-c.tg_dt / c.residual_filter_s)
-      residuals = info["residuals"] + alpha * (residuals - info["residuals"])
-    # The TG ramps up at the start; TG and residuals fade out at the goal
-    # (arrival), to the stance; the fade never comes back in an episode.
-    fade = jp.minimum(info["fade"], self.arrival_fade(info, pos[:2]))
-    targets = jp.asarray(self._stance, jp.float32) + fade * (
-        ramp * gs.tg_offset + residuals
-    )
-    q, _ = kinematics.inverse(targets, self.geometry)
-    pitch, _ = sensors.pitch_roll(rot)
-    pitch_f = chair.filter_pitch(c.chair, info["pitch_filtered"], pitch,
-                                 c.tg_dt)
-    ids = self.ids
-    ctrl = jp.zeros(self.mj_model.nu)
-    ctrl = ctrl.at[ids.leg_act[:, 0]].set(q[:, 0])
-    ctrl = ctrl.at[ids.leg_act[:, 1]].set(q[:, 1])
-    ctrl = ctrl.at[ids.leg_act[:, 2]].set(0.0)
-    ctrl = ctrl.at[ids.leg_act[:, 3]].set(q[:, 2])
-    ctrl = ctrl.at[ids.wheel_act].set(0.0)
-    ctrl = ctrl.at[ids.chair_act].set(
-        chair.targets(c.chair, pitch_f, pitch, self._descent, fb,
-                      self.chair_plant)
-    )
-    updates = {}
-    if ids.suspension_act >= 0:
-      sc = c.chair.suspension
-      sprung = self._sprung_structure + info["mass"]
-      force = suspension.leveling_force(sprung, rot, fb.arm_angle)
-      if len(ids.horizontal_act):
-        acc_low = suspension.follow_step(
-            sc, fb.trunk_vel, info["trunk_vel"], info["chair_acc_low"],
-            c.tg_dt, info["tg_step"] > 0)
-        ctrl = ctrl.at[ids.horizontal_act].set(
-            suspension.horizontal_force(sprung, fb.horizontal_axes, acc_low))
-        updates["trunk_vel"] = jp.asarray(fb.trunk_vel, jp.float32)
-        updates["chair_acc_low"] = jp.asarray(acc_low, jp.float32)
-      if sc.skyhook > 0:
-        seat_v, seat_v_low = suspension.seat_velocity_step(
-            sc, fb.seat_z, info["seat_z"], info["seat_v_low"], c.tg_dt,
-            info["tg_step"] > 0)
-        force = suspension.active_force(sc, force, seat_v, fb.stroke_rate,
-                                        self._slide_damping)
-        updates["seat_z"] = jp.asarray(fb.seat_z, jp.float32)
-        updates["seat_v_low"] = jp.asarray(seat_v_low, jp.float32)
-      ctrl = ctrl.at[ids.suspension_act].set(force)
-    updates.update({
-        "phase": gs.new_phase,
-        "residuals": residuals,
-        "targets": targets,
-        "frequency": gs.frequency,
-        "twist": twist,
-        "fade": fade,
-        "pitch_filtered": pitch_f,
-    })
-    return ctrl, updates
-
-  def arrival_fade(self, info, xy):
-    """The TG amplitude scale at plan point `xy` (arrival.fade)."""
-    distance = self.arena.goal_distance(info, xy)
-    d = arrival.centre_distance(distance, xy, info["goal_center"],
-                                info["goal_half"])
-    return arrival.fade(self._config.arrival, d)
+    return self.control_law(info, pos, rot, action, fb)
 
   def finish_step(self, info, readings: sensors.Readings, action, data, fell):
     """Observation, outcome and info after the physics of one decision.
@@ -490,23 +404,7 @@ class StairEnv:
   def conclude(self, info, readings: sensors.Readings, action, data, fell,
                finite):
     """(outcome, info for the next decision) after `begin_finish`."""
-    out = self.judge.outcome(info, readings, action, data, fell, finite)
-    seat_abs = jp.maximum(jp.abs(out["seat_pitch"]), jp.abs(out["seat_roll"]))
-    info = {
-        **info,
-        "prev_action": action,
-        "prev_lin_vel": readings.lin_vel,
-        "prev_toe_pos": readings.toe_pos,
-        "seat_hist": jp.stack([out["seat_pos"], info["seat_hist"][0]]),
-        "seat_wk": out["seat_wk"],
-        "goal_distance": out["goal_distance"],
-        "held": out["held"],
-        "episode_return": info["episode_return"] + out["reward"],
-        "seat_max": jp.maximum(info["seat_max"], seat_abs),
-        "truncation": out["timeout"].astype(jp.float32),
-        "time_out": out["timeout"].astype(jp.float32),
-    }
-    return out, info
+    return self.judge.conclude(info, readings, action, data, fell, finite)
 
   def observe(self, info, readings: sensors.Readings):
     """Policy ("state") and critic ("privileged_state") observations."""
@@ -527,51 +425,13 @@ class StairEnv:
     """Episode-start info (also used by the CPU evaluator)."""
     if table is None:
       table = curriculum.empty_table(self._config.curriculum)
-    phase = gait.init_phase(self._gait)
-    targets = jp.asarray(self._stance, jp.float32)
-    pitch, _ = sensors.pitch_roll(readings.rot)
-    a = self.arena
     info = {
+        **self.control_law.initial_info(readings),
+        **self.judge.initial_info(readings, self._action_size),
+        **self.arena.episode_info(flight, goal_index),
         "rng": rng,
         "step": jp.zeros((), jp.int32),
         "tg_step": jp.zeros((), jp.int32),
-        "phase": phase,
-        "residuals": jp.zeros((4, 3)),
-        "targets": targets,
-        "frequency": jp.full((4,), self._gait.frequency),
-        "twist": jp.array([self._travel_sign, 0.0]),
-        # The TG's arrival fade: the least `arrival_fade` seen so far.
-        "fade": jp.ones(()),
-        "held": jp.zeros((), jp.int32),  # decisions stood in the goal
-        "pitch_filtered": pitch,
-        # The seat's height and low-passed vertical velocity (m, m/s) for
-        # the suspension's skyhook (`control` updates them where it is on);
-        # the first control step fills them.
-        "seat_z": jp.zeros(()),
-        "seat_v_low": jp.zeros(()),
-        # The trunk's velocity and the chair's low-passed acceleration (m/s,
-        # m/s^2, world) for the horizontal slides' feed-forward, likewise.
-        "trunk_vel": jp.zeros(3),
-        "chair_acc_low": jp.zeros(3),
-        "prev_action": jp.zeros(self._action_size),
-        "prev_lin_vel": jp.zeros(3),
-        "prev_toe_pos": readings.toe_pos,
-        # Seat site positions of the last two decisions (m): Readings carry
-        # none, so the first two decisions fill them (outcome ignores them
-        # until then) and the Wk filter starts at rest.
-        "seat_hist": jp.zeros((2, 3)),
-        "seat_wk": comfort.wk_filter_init(),
-        "riser": jp.asarray(flight.riser, jp.float32),
-        # The episode's staircase: its tread and width (m), its entry in
-        # the mix (0 without one), and where its start, goals and fields
-        # lie against the env's own staircase (m, plan).
-        "tread": jp.asarray(flight.tread, jp.float32),
-        "width": jp.asarray(flight.width, jp.float32),
-        "stairs": jp.asarray(flight.kind, jp.int32),
-        "origin": a.origin(flight),
-        "goal_index": jp.asarray(goal_index, jp.int32),
-        "goal_center": a.goal_at(goal_index, flight),
-        "goal_half": jp.asarray(a.goal_halves, jp.float32)[goal_index],
         "mass": jp.asarray(mass, jp.float32),
         "distance": jp.asarray(distance, jp.float32),
         "level": cur.level,
@@ -580,10 +440,6 @@ class StairEnv:
         # The population's per-level outcomes (curriculum.Table), the same
         # in every env: `share_curriculum` pools them after each step.
         "cur_table": table,
-        "episode_return": jp.zeros(()),
-        "seat_max": jp.zeros(()),
-        "truncation": jp.zeros(()),
-        "time_out": jp.zeros(()),
     }
     info["goal_distance"] = self.arena.goal_distance(info, readings.pos[:2])
     return info
@@ -654,31 +510,6 @@ class StairEnv:
                              readings, table)
     return data, info, readings
 
-
-
-def _home_pose(c, model: mujoco.MjModel, ids: scene.Ids, stance: np.ndarray,
-               geometry: kinematics.LegGeometry):
-  """(qpos (nq,), ctrl (nu,)): the model's home keyframe with the legs at
-  `stance` (4, 3) m (trunk frame) and their PD targets holding it."""
-  d = mujoco.MjData(model)
-  mujoco.mj_resetDataKeyframe(model, d, 0)
-  q_legs, ok = kinematics.inverse(stance, geometry)
-  if not bool(np.all(ok)):
-    raise ValueError(
-        f"stance_shift_x={c.stance_shift_x}, stance_depth="
-        f"{c.stance_depth} put the feet out of reach"
-    )
-  legs = posture.leg_qpos(np.asarray(q_legs))
-  leg_adr = np.array([
-      model.joint(f"{leg}_{j}").qposadr[0]
-      for leg in constants.LEGS
-      for j in ("hip", "upper1", "upper2", "lower", "wheel")
-  ])
-  qpos = np.asarray(d.qpos).copy()
-  qpos[leg_adr] = legs
-  ctrl = np.asarray(d.ctrl).copy()
-  ctrl[ids.leg_act.reshape(-1)] = legs.reshape(4, 5)[:, :4].reshape(-1)
-  return qpos, ctrl
 
 
 def _strong(tree):

@@ -189,6 +189,49 @@ class Judge:
     }
 
 
+  def conclude(self, info, readings: sensors.Readings, action, data, fell,
+               finite):
+    """(outcome, info for the next decision): `outcome`, and the entries
+    of `initial_info` it carries on."""
+    out = self.outcome(info, readings, action, data, fell, finite)
+    seat_abs = jp.maximum(jp.abs(out["seat_pitch"]), jp.abs(out["seat_roll"]))
+    info = {
+        **info,
+        "prev_action": action,
+        "prev_lin_vel": readings.lin_vel,
+        "prev_toe_pos": readings.toe_pos,
+        "seat_hist": jp.stack([out["seat_pos"], info["seat_hist"][0]]),
+        "seat_wk": out["seat_wk"],
+        "goal_distance": out["goal_distance"],
+        "held": out["held"],
+        "episode_return": info["episode_return"] + out["reward"],
+        "seat_max": jp.maximum(info["seat_max"], seat_abs),
+        "truncation": out["timeout"].astype(jp.float32),
+        "time_out": out["timeout"].astype(jp.float32),
+    }
+    return out, info
+
+  @staticmethod
+  def initial_info(readings: sensors.Readings, action_size: int) -> dict:
+    """The info entries `conclude` carries over an episode, at its start
+    (`goal_distance` aside: the arena's, once the episode's info is)."""
+    return {
+        "held": jp.zeros((), jp.int32),  # decisions stood in the goal
+        "prev_action": jp.zeros(action_size),
+        "prev_lin_vel": jp.zeros(3),
+        "prev_toe_pos": readings.toe_pos,
+        # Seat site positions of the last two decisions (m): Readings carry
+        # none, so the first two decisions fill them (outcome ignores them
+        # until then) and the Wk filter starts at rest.
+        "seat_hist": jp.zeros((2, 3)),
+        "seat_wk": comfort.wk_filter_init(),
+        "episode_return": jp.zeros(()),
+        "seat_max": jp.zeros(()),
+        "truncation": jp.zeros(()),
+        "time_out": jp.zeros(()),
+    }
+
+
 def streams_wk(ctrl_dt: float) -> bool:
   """Whether the streaming Wk filter runs at the decision rate."""
   return 1.0 / ctrl_dt >= comfort.STREAM_MIN_RATE_HZ * (1 - 1e-9)
