@@ -3,13 +3,27 @@
 `StairEnv` composes its step from pure JAX (TG, IK, observation, reward,
 curriculum) and a physics backend with one interface:
 
-  reset(qpos, ctrl, mocap_pos, mass, active) -> data   (kinematics computed)
-  step(data, ctrl, mass, nstep, sense) -> data          (nstep physics steps)
-  readings(data, lidar) -> sensors.Readings    (lidar=False: rays may wait)
-  lidar(data) -> (R,) LiDAR distances
+  reset(qpos, ctrl, mocap_pos, mass, active, *, mocap_quat, geom_size)
+      -> data                                   (kinematics computed)
+  step(data, ctrl, mass, nstep, sense, *, geom_size) -> data
+                                                (nstep physics steps)
+  readings(data, lidar, *, geom_size) -> sensors.Readings
+                                                (lidar=False: rays may wait)
+  lidar(data, *, geom_size) -> (R,) LiDAR distances
 
 `data` is whatever the backend carries in the env State; the env reads only
 `qpos`, `qvel`, `xpos`, `xmat`, `geom_xpos` and `geom_xmat` from it.
+
+Shaped boxes, a different staircase in each env of one model:
+`make(..., shaped_geoms)` names box geoms whose half sizes may differ per env.
+`geom_size` ((len(shaped_geoms), 3) m) gives them, and `mocap_quat`
+((nmocap, 4), at reset) the mocap bodies' orientations; None is the model's.
+Sizes are fixed over an episode: the caller passes the same ones to every
+call, as it does the mass. MJX swaps them into its model (with the bounds its
+cull reads); C MuJoCo gives each sim its own `geom_size`, `geom_rbound`,
+`geom_aabb` and body bounding volume (`Batch.expand`), as MuJoCo's compiler
+writes them for a box, and carries `mocap_quat` in its state. Without shaped
+geoms both run exactly as without this feature, and `mocap_quat` is refused.
 
 Either backend may simulate the training variant of the scene
 (`quadchair.variant`) given its `Layout`: it maps the env's full-model ctrl
@@ -62,6 +76,8 @@ CHOICES = BACKENDS + ("auto",)  # auto: MJX on an accelerator, else C MuJoCo
 # MjData fields carried between C MuJoCo calls: everything mj_step reads
 # that changes over an episode (ctrl is written before every step).
 STATE_FIELDS = ("time", "qpos", "qvel", "act", "qacc_warmstart", "mocap_pos")
+# ... and, where boxes are shaped, their orientations (set at reset).
+SHAPED_STATE_FIELDS = STATE_FIELDS + ("mocap_quat",)
 # Derived MjData fields the env reads after each call.
 OUTPUT_FIELDS = ("xpos", "xmat", "geom_xpos", "geom_xmat", "site_xpos",
                  "sensordata")
@@ -112,13 +128,90 @@ def disable_autoreset(model: mujoco.MjModel) -> None:
 
 def make(name: str, model: mujoco.MjModel, ids: scene.Ids, lidar_cfg,
          impl: str = "jax", nthread: int = 0,
-         layout: variant.Layout | None = None):
+         layout: variant.Layout | None = None, shaped_geoms=()):
   """The physics backend `name` (see CHOICES) for a scene model; `layout`
-  when `model` is the training variant of the model `ids` resolve on."""
+  when `model` is the training variant of the model `ids` resolve on;
+  `shaped_geoms`: box geom ids whose half sizes may differ per env."""
   check_backend(name, nthread)
   if resolve(name) == "mjx":
-    return MjxPhysics(model, ids, lidar_cfg, impl, layout)
-  return MujocoPhysics(model, ids, lidar_cfg, nthread, layout)
+    return MjxPhysics(model, ids, lidar_cfg, impl, layout, shaped_geoms)
+  return MujocoPhysics(model, ids, lidar_cfg, nthread, layout, shaped_geoms)
+
+
+# ---------------------------------------------------------------------------
+# Shaped boxes
+# ---------------------------------------------------------------------------
+
+
+def shaped_ids(model: mujoco.MjModel, shaped_geoms,
+               layout: variant.Layout | None) -> np.ndarray:
+  """`shaped_geoms` as an int array, checked: boxes, each its body's only
+  collider at the body's inertial frame (so the body's bounding volume is
+  the box's own), on the full model; a one-line PhysicsError otherwise."""
+  geoms = np.asarray(shaped_geoms, int).reshape(-1)
+  if geoms.size and layout is not None:
+    raise PhysicsError(
+        "shaped_geoms need env.physics_model=full: the training variant's"
+        " contacts are planned on one layout of the boxes"
+    )
+  if len(set(geoms.tolist())) < geoms.size:
+    raise PhysicsError(f"shaped_geoms {geoms.tolist()} repeat a geom")
+  for g in geoms:
+    _check_shaped(model, int(g))
+  return geoms
+
+
+def _check_shaped(model: mujoco.MjModel, g: int) -> None:
+  """A one-line PhysicsError where geom `g` cannot be a shaped box."""
+  if not 0 <= g < model.ngeom:
+    raise PhysicsError(f"shaped geom {g}: the model has {model.ngeom} geoms")
+  name = model.geom(g).name or f"#{g}"
+  kind = mujoco.mjtGeom(model.geom_type[g]).name.removeprefix("mjGEOM_")
+  if kind != "BOX":
+    raise PhysicsError(
+        f"shaped geom {name!r} is a {kind.lower()}: only boxes may change"
+        " size per env"
+    )
+  b = model.geom_bodyid[g]
+  nbvh, adr = model.body_bvhnum[b], model.body_bvhadr[b]
+  alone = nbvh == 0 or (nbvh == 1 and model.bvh_nodeid[adr] == g)
+  framed = (np.array_equal(model.geom_pos[g], model.body_ipos[b])
+            and np.array_equal(model.geom_quat[g], model.body_iquat[b]))
+  if not (alone and framed):
+    raise PhysicsError(
+        f"shaped geom {name!r} must be its body's only collider, at the"
+        " body's inertial frame (its bounding volume is then the box's own)"
+    )
+
+
+def check_shape_args(shaped: np.ndarray, mocap_quat=None,
+                     geom_size=None) -> None:
+  """A one-line PhysicsError for per-env shapes a backend cannot take."""
+  if mocap_quat is not None and not shaped.size:
+    raise PhysicsError(
+        "mocap_quat needs shaped_geoms (physics.make): without them the boxes"
+        " keep the model's orientation"
+    )
+  if geom_size is not None and jp.shape(geom_size)[-2:] != (shaped.size, 3):
+    raise PhysicsError(
+        f"geom_size has shape {jp.shape(geom_size)}: give (..., {shaped.size},"
+        " 3) half sizes, one row per shaped geom"
+    )
+
+
+def _box_rbound(half: np.ndarray) -> np.ndarray:
+  """Bounding sphere radius (m) of boxes with half sizes `half` (..., 3), as
+  MuJoCo's compiler computes it (float64, in this order)."""
+  x, y, z = half[..., 0], half[..., 1], half[..., 2]
+  return np.sqrt(x * x + y * y + z * z)
+
+
+def _exact(value, model_value: np.ndarray) -> np.ndarray:
+  """float32 `value` as float64; where it is `model_value` rounded to
+  float32, `model_value` itself: an untouched box stays the model's."""
+  value = np.asarray(value)
+  same = value == np.float32(model_value)
+  return np.where(same, model_value, value.astype(np.float64))
 
 
 # ---------------------------------------------------------------------------
@@ -157,7 +250,9 @@ class MjxPhysics:
   name = "mjx"
 
   def __init__(self, model: mujoco.MjModel, ids: scene.Ids, lidar_cfg,
-               impl: str = "jax", layout: variant.Layout | None = None):
+               impl: str = "jax", layout: variant.Layout | None = None,
+               shaped_geoms=()):
+    self._shaped = shaped_ids(model, shaped_geoms, layout)
     # MJX computes no MuJoCo sensors: readings come from `sensors.from_mjx`.
     m = copy.deepcopy(model)
     m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
@@ -190,17 +285,36 @@ class MjxPhysics:
   def _ctrl(self, ctrl):
     return ctrl if self._layout is None else self._layout.to_variant_ctrl(ctrl)
 
-  def model_for(self, mass):
-    """The MJX model with the passenger's mass (kg) and inertia scaled."""
+  def model_for(self, mass, geom_size=None):
+    """The MJX model with the passenger's mass (kg) and inertia scaled and
+    the shaped boxes' half sizes `geom_size` (m; None: the model's)."""
     body_mass, body_inertia = scene.passenger_inertia(
         self.mj_model, self._ids, mass
     )
-    return self.model.tree_replace(
+    model = self.model.tree_replace(
         {"body_mass": body_mass, "body_inertia": body_inertia}
     )
+    return self._sized(model, geom_size)
 
-  def reset(self, qpos, ctrl, mocap_pos, mass, active=None):
+  def _sized(self, model: mjx.Model, geom_size) -> mjx.Model:
+    """`model` with the shaped boxes' half sizes (m) and bounds: the radius
+    MJX's optional pair cull reads and the local AABB."""
+    check_shape_args(self._shaped, geom_size=geom_size)
+    if geom_size is None:
+      return model
+    g = self._shaped
+    half = jp.asarray(geom_size, model.geom_size.dtype)
+    return model.tree_replace({
+        "geom_size": model.geom_size.at[g].set(half),
+        "geom_rbound": model.geom_rbound.at[g].set(
+            jp.linalg.norm(half, axis=-1)),
+        "geom_aabb": model.geom_aabb.at[g, 3:].set(half),
+    })
+
+  def reset(self, qpos, ctrl, mocap_pos, mass, active=None, *,
+            mocap_quat=None, geom_size=None):
     del mass, active  # kinematics depend on neither
+    check_shape_args(self._shaped, mocap_quat)
     if self._layout is not None:
       qpos = self._layout.to_variant_qpos(qpos)
     d0 = self._data0
@@ -212,11 +326,15 @@ class MjxPhysics:
         mocap_pos=mocap_pos,
         time=jp.zeros(()),
     )
-    return self._mapped(mjx.kinematics(self.model, data))
+    if mocap_quat is not None:
+      data = data.replace(mocap_quat=mocap_quat)
+    model = self._sized(self.model, geom_size)
+    return self._mapped(mjx.kinematics(model, data))
 
-  def step(self, data, ctrl, mass, nstep: int, sense=None):
+  def step(self, data, ctrl, mass, nstep: int, sense=None, *,
+           geom_size=None):
     del sense  # readings are computed from the final data when asked
-    model = self.model_for(mass)
+    model = self.model_for(mass, geom_size)
     d = data if self._layout is None else data.data
     d = d.replace(ctrl=self._ctrl(ctrl))
 
@@ -225,16 +343,19 @@ class MjxPhysics:
 
     return self._mapped(jax.lax.scan(substep, d, None, length=nstep)[0])
 
-  def readings(self, data, lidar: bool = True) -> sensors.Readings:
+  def readings(self, data, lidar: bool = True, *,
+               geom_size=None) -> sensors.Readings:
     """Readings of `data`; `lidar=False` leaves the rays to `lidar`."""
     if self._layout is not None:  # from_mjx indexes full-model qpos / qvel
       data = data.data.replace(qpos=data.qpos, qvel=data.qvel)
-    return sensors.from_mjx(self.model, data, self._ids, self._lidar, lidar)
+    model = self._sized(self.model, geom_size)
+    return sensors.from_mjx(model, data, self._ids, self._lidar, lidar)
 
-  def lidar(self, data) -> jax.Array:
-    """(R,) LiDAR distances (m) of `data`."""
+  def lidar(self, data, *, geom_size=None) -> jax.Array:
+    """(R,) LiDAR distances (m) of `data`, cast on the shaped boxes."""
     d = data if self._layout is None else data.data
-    return sensors.lidar_mjx(self.model, d, self._ids, self._lidar)
+    model = self._sized(self.model, geom_size)
+    return sensors.lidar_mjx(model, d, self._ids, self._lidar)
 
 
 # ---------------------------------------------------------------------------
@@ -245,7 +366,9 @@ class MjxPhysics:
 class CData(NamedTuple):
   """One env's C MuJoCo state as it rides in the JAX env State."""
 
-  state: jax.Array  # uint32 (2 * nstate,): float64 bits of STATE_FIELDS
+  # uint32 (2 * nstate,): float64 bits of STATE_FIELDS (SHAPED_STATE_FIELDS
+  # where boxes are shaped)
+  state: jax.Array
   qpos: jax.Array  # (nq,) float32 of the full model, as the JAX code reads
   qvel: jax.Array  # (nv,)
   xpos: jax.Array  # (nbody, 3), one substep behind the state (mj_step)
@@ -267,9 +390,12 @@ class _Host:
   """The numpy side: one `mujoco.batch.Batch` per batch size, serialised."""
 
   def __init__(self, model: mujoco.MjModel, ids: scene.Ids, lidar_cfg,
-               nthread: int, layout: variant.Layout | None):
+               nthread: int, layout: variant.Layout | None,
+               shaped: np.ndarray):
     self.model = model
     self.layout = layout
+    self.shaped = shaped
+    self.fields = SHAPED_STATE_FIELDS if shaped.size else STATE_FIELDS
     self.nq = model.nq if layout is None else layout.full_nq
     self.nv = model.nv if layout is None else layout.full_nv
     self.ids = ids
@@ -278,10 +404,17 @@ class _Host:
     self._batches = {}
     self._lock = threading.Lock()
     d = mujoco.MjData(model)
-    self.sizes = {f: np.asarray(getattr(d, f)).size for f in STATE_FIELDS}
+    self.sizes = {f: np.asarray(getattr(d, f)).size for f in self.fields}
     self.nstate = sum(self.sizes.values())
     self._mass0 = float(model.body_mass[ids.passenger])
     self._inertia0 = model.body_inertia[ids.passenger].copy()
+    self.size0 = model.geom_size[shaped].copy()  # m, half sizes
+    self.quat0 = model.key_mquat[0].reshape(-1, 4).copy()  # the reset's
+    # the shaped boxes' body bounding volumes (each a leaf), where they
+    # collide (a box that collides with nothing has none)
+    leaves = model.body_bvhadr[model.geom_bodyid[shaped]]
+    self._has_leaf = leaves >= 0
+    self._leaves = leaves[self._has_leaf]
     self._toe_adr = sensors.toe_contact_addresses(model)
     self._lidar_local = (
         sensors.lidar_directions(lidar_cfg) if lidar_cfg.enabled else None
@@ -299,14 +432,23 @@ class _Host:
       b.reset(keyframe=np.zeros(n, np.int32))
       b.expand("body_mass")
       b.expand("body_inertia")
+      for f in self._size_fields():
+        b.expand(f)
       self._batches[n] = b
     return b
+
+  def _size_fields(self) -> tuple[str, ...]:
+    """The model fields each sim has its own of for shaped boxes."""
+    if not self.shaped.size:
+      return ()
+    bounds = ("bvh_aabb",) if self._leaves.size else ()
+    return ("geom_size", "geom_rbound", "geom_aabb") + bounds
 
   # -- state rows <-> packed float64 bits ----------------------------------
 
   def _write_state(self, b, ids, packed: np.ndarray):
     off = 0
-    for f in STATE_FIELDS:
+    for f in self.fields:
       size = self.sizes[f]
       if size:
         view = b.bind(f)
@@ -319,7 +461,7 @@ class _Host:
 
   def _read_state(self, b, ids) -> np.ndarray:
     parts = []
-    for f in STATE_FIELDS:
+    for f in self.fields:
       if self.sizes[f]:
         view = b.bind(f)
         rows = view if ids is None else view[ids]
@@ -337,6 +479,25 @@ class _Host:
       r = rows[changed]
       masses[r, p] = m[changed]
       inertias[r, p] = self._inertia0[None] * (m[changed] / self._mass0)[:, None]
+
+  def _set_sizes(self, b, ids, size: np.ndarray):
+    """Shaped boxes' half sizes (m) per sim, with the bounds MuJoCo culls
+    contacts by (geom_rbound: broadphase and sphere test; geom_aabb and the
+    body's bounding volume: midphase) as its compiler writes them for a box;
+    only the sims whose sizes changed are written."""
+    g = self.shaped
+    rows = (np.arange(b.nsim) if ids is None else ids)[:, None]
+    want = _exact(size, self.size0)  # (n, k, 3)
+    sizes = b.expand("geom_size")
+    changed = np.any(sizes[rows, g] != want, axis=(1, 2))
+    if not np.any(changed):
+      return
+    r, want = rows[changed], want[changed]
+    sizes[r, g] = want
+    b.expand("geom_rbound")[r, g] = _box_rbound(want)
+    b.expand("geom_aabb")[r, g, 3:] = want
+    if self._leaves.size:
+      b.expand("bvh_aabb")[r, self._leaves, 3:] = want[:, self._has_leaf]
 
   # -- outputs ---------------------------------------------------------------
 
@@ -374,7 +535,7 @@ class _Host:
 
   def _offset(self, field: str) -> int:
     off = 0
-    for f in STATE_FIELDS:
+    for f in self.fields:
       if f == field:
         return off
       off += self.sizes[f]
@@ -396,9 +557,11 @@ class _Host:
 
   # -- calls -----------------------------------------------------------------
 
-  def reset(self, qpos, ctrl, mocap_pos, mass, active):
-    """Keyframe reset, then qpos / ctrl / mocap, then mj_forward, for the
-    envs where `active`; the other rows of the result are zeros."""
+  def reset(self, qpos, ctrl, mocap_pos, mass, active, mocap_quat=None,
+            geom_size=None):
+    """Keyframe reset, then qpos / ctrl / mocap (and, with shaped boxes, the
+    mocap quats and box sizes), then mj_forward, for the envs where `active`;
+    the other rows of the result are zeros."""
     n = qpos.shape[0]
     out_zero = self._zeros(n)
     ids = np.flatnonzero(np.asarray(active)).astype(np.int32)
@@ -408,19 +571,25 @@ class _Host:
     with self._lock:
       b = self._batch(n)
       self._set_masses(b, ids, np.asarray(mass)[ids])
+      if self.shaped.size:
+        self._set_sizes(b, ids, np.asarray(geom_size)[ids])
       b.reset(ids=ids, keyframe=np.zeros(len(ids), np.int32),
               stage=mujoco.mjtStage.mjSTAGE_NONE)
       b.bind("qpos")[ids] = np.asarray(qpos, np.float64)[ids]
       b.bind("qvel")[ids] = 0.0
       b.bind("ctrl")[ids] = np.asarray(ctrl, np.float64)[ids]
       b.bind("mocap_pos")[ids] = np.asarray(mocap_pos, np.float64)[ids]
+      if self.shaped.size:
+        b.bind("mocap_quat")[ids] = _exact(np.asarray(mocap_quat)[ids],
+                                           self.quat0)
       b.forward(ids=ids)
       values = self._outputs(b, ids, sense=True)
     for full, part in zip(out_zero, values):
       full[ids] = part
     return out_zero
 
-  def step(self, state, ctrl, mass, sense, lidar, nstep: int):
+  def step(self, state, ctrl, mass, sense, lidar, geom_size=None, *,
+           nstep: int):
     n = ctrl.shape[0]
     packed = np.ascontiguousarray(state).view(np.float64)
     sense = bool(np.any(sense))
@@ -430,6 +599,8 @@ class _Host:
       self._write_state(b, None, packed)
       b.bind("ctrl")[...] = np.asarray(ctrl, np.float64)
       self._set_masses(b, None, np.asarray(mass))
+      if self.shaped.size:
+        self._set_sizes(b, None, np.asarray(geom_size))
       b.step(nstep=nstep)
       return self._outputs(b, None, sense, lidar_in=np.asarray(lidar))
 
@@ -478,10 +649,13 @@ class MujocoPhysics:
   name = "mujoco"
 
   def __init__(self, model: mujoco.MjModel, ids: scene.Ids, lidar_cfg,
-               nthread: int = 0, layout: variant.Layout | None = None):
+               nthread: int = 0, layout: variant.Layout | None = None,
+               shaped_geoms=()):
     self.mj_model = cpu_model(model)
     self._ids = ids
-    self._host = _Host(self.mj_model, ids, lidar_cfg, nthread, layout)
+    self._shaped = shaped_ids(model, shaped_geoms, layout)
+    self._host = _Host(self.mj_model, ids, lidar_cfg, nthread, layout,
+                       self._shaped)
     m = self.mj_model
     f32 = jp.float32
     self._shapes = CData(
@@ -509,6 +683,8 @@ class MujocoPhysics:
     row = mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_INTEGRATION)
     outputs = 12 * (m.nbody + m.ngeom) + 3 * m.nsite + m.nsensordata
     model_fields = 4 * m.nbody
+    if self._shaped.size:  # geom_size, geom_rbound, geom_aabb, bvh_aabb
+      model_fields += 10 * m.ngeom + 6 * m.nbvh
     c_side = 8 * (row + outputs + model_fields)
     jax_side = 4 * sum(int(np.prod(s.shape)) for s in self._shapes)
     return c_side + 4 * jax_side
@@ -521,26 +697,44 @@ class MujocoPhysics:
     return jax.pure_callback(fn, self._shapes, *args,
                              vmap_method="broadcast_all")
 
-  def reset(self, qpos, ctrl, mocap_pos, mass, active=None):
+  def _shaped_arg(self, value, model_value) -> tuple:
+    """A per-env shape as a host argument: () without shaped boxes; None:
+    the model's (exactly: `_exact`)."""
+    if not self._shaped.size:
+      return ()
+    return (jp.asarray(model_value if value is None else value, jp.float32),)
+
+  def reset(self, qpos, ctrl, mocap_pos, mass, active=None, *,
+            mocap_quat=None, geom_size=None):
     active = jp.ones((), bool) if active is None else active
+    check_shape_args(self._shaped, mocap_quat, geom_size)
+    shapes = (self._shaped_arg(mocap_quat, self._host.quat0)
+              + self._shaped_arg(geom_size, self._host.size0))
     return self._call(
-        self._host.reset, (1, 1, 2, 0, 0),
+        self._host.reset, (1, 1, 2, 0, 0) + (2,) * len(shapes),
         qpos, ctrl, mocap_pos, jp.asarray(mass, jp.float32),
-        jp.asarray(active, bool),
+        jp.asarray(active, bool), *shapes,
     )
 
-  def step(self, data: CData, ctrl, mass, nstep: int, sense=None):
+  def step(self, data: CData, ctrl, mass, nstep: int, sense=None, *,
+           geom_size=None):
     sense = jp.zeros((), bool) if sense is None else sense
+    check_shape_args(self._shaped, geom_size=geom_size)
+    shapes = self._shaped_arg(geom_size, self._host.size0)
     host = functools.partial(self._host.step, nstep=nstep)
     return self._call(
-        host, (1, 1, 0, 0, 1),
+        host, (1, 1, 0, 0, 1) + (2,) * len(shapes),
         data.state, jp.asarray(ctrl, jp.float32),
         jp.asarray(mass, jp.float32), jp.asarray(sense, bool), data.lidar,
+        *shapes,
     )
 
-  def readings(self, data: CData, lidar: bool = True) -> sensors.Readings:
-    """Readings of `data`; its rays were cast in C (`lidar` is moot)."""
+  def readings(self, data: CData, lidar: bool = True, *,
+               geom_size=None) -> sensors.Readings:
+    """Readings of `data`; its rays were cast in C on the sizes of the call
+    that made it (`lidar` and `geom_size` are moot)."""
     del lidar
+    check_shape_args(self._shaped, geom_size=geom_size)
     ids = self._ids
     return sensors.Readings(
         pos=data.xpos[ids.trunk],
@@ -556,6 +750,8 @@ class MujocoPhysics:
         chair_pos=data.qpos[jp.asarray(ids.chair_qpos)],
     )
 
-  def lidar(self, data: CData) -> jax.Array:
-    """(R,) LiDAR distances (m) cast in C with the last sensing step."""
+  def lidar(self, data: CData, *, geom_size=None) -> jax.Array:
+    """(R,) LiDAR distances (m) cast in C with the last sensing step, on its
+    sizes (`geom_size` is moot)."""
+    check_shape_args(self._shaped, geom_size=geom_size)
     return data.lidar
