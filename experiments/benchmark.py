@@ -17,11 +17,14 @@ train: one PPO training iteration (`ppo.Trainer.iteration`: unrolls, GAE,
       --envs 64 256 --threads 1 2 --out cpu.json
 
 `--stairs-mix` times the env with the ascent_stairs preset's staircase mix
-(quadchair/stair_mix.py: boxes slid per episode) side by side with the
-env's one staircase, e.g. on a CPU:
+(quadchair/stair_mix.py: boxes slid per episode), or with the staircases
+named after it (turning ones laid into the box slots, stair_shapes), side
+by side with the env's one staircase, e.g. on a CPU:
 
   python experiments/benchmark.py --only env --backend mjx mujoco \
       --envs 64 --stairs-mix --out mix.json
+  python experiments/benchmark.py --only env --backend mjx mujoco \
+      --envs 64 --stairs-mix straight l_shaped spiral --out turning.json
 
 `--physics-model full training` times the full model and the training
 variant (env.physics_model, quadchair.variant) of each measurement side by
@@ -202,12 +205,15 @@ def main():
                  help="also time the MJX env step without LiDAR (max envs)")
   p.add_argument("--physics-model", nargs="+", default=["full"],
                  choices=variant.MODELS, help="env.physics_model values")
-  p.add_argument("--stairs-mix", action="store_true",
-                 help="time the env with and without the ascent_stairs"
-                 " preset's staircase mix, side by side")
+  p.add_argument("--stairs-mix", nargs="*", default=None, metavar="NAME",
+                 help="time the env with and without a staircase mix, side"
+                 " by side: these staircases, or with no names the"
+                 " ascent_stairs preset's")
   args = p.parse_args()
-  mixes = [()] + ([tuple(config.load_preset("ascent_stairs").env.mix.stairs)]
-                  if args.stairs_mix else [])
+  mixes = [()]
+  if args.stairs_mix is not None:
+    mixes.append(tuple(args.stairs_mix) or tuple(
+        config.load_preset("ascent_stairs").env.mix.stairs))
   device = jax.local_devices()[0]
   records = []
 

@@ -124,7 +124,7 @@ class Arena:
         "origin": self.origin(flight),
         "goal_index": jp.asarray(goal_index, jp.int32),
         "goal_center": self.goal_at(goal_index, flight),
-        "goal_half": jp.asarray(self.goal_halves, jp.float32)[goal_index],
+        "goal_half": self.goal_half_at(goal_index, flight),
     }
 
   def origin(self, flight: stair_mix.Draw):
@@ -135,6 +135,11 @@ class Arena:
       return jp.zeros(2)
     shift = self._start_shift * (flight.tread - self.built.spec.tread)
     return jp.stack([shift, jp.zeros(())])
+
+  def goal_half_at(self, goal_index, flight: stair_mix.Draw):
+    """(2,) m: the half sizes of goal `goal_index` on the staircase."""
+    del flight
+    return jp.asarray(self.goal_halves, jp.float32)[goal_index]
 
   def goal_at(self, goal_index, flight: stair_mix.Draw):
     """(2,) m: the plan centre of goal `goal_index` on the episode's
@@ -161,49 +166,76 @@ class Arena:
       return jp.asarray(self.wall_centers)
     return scene.wall_centers(self.built, flight.tread, flight.width)
 
+  def solid_at(self, flight: stair_mix.Draw) -> touch.BoxSet:
+    """The solid boxes' half sizes and yaws on the episode's staircase."""
+    del flight  # one layout: the model's
+    return self.solid
+
+  def walls_set_at(self, flight: stair_mix.Draw) -> touch.BoxSet:
+    """The walls' half sizes and yaws on the episode's staircase."""
+    del flight
+    return self.walls
+
+  def bounds_at(self, flight: stair_mix.Draw):
+    """(xmin, xmax, ymin, ymax) m outside which the episode ends."""
+    del flight
+    return self.bounds
+
+  def _levels(self, flight: stair_mix.Draw):
+    """(levels, top offsets) of the solid boxes (scene.box_tops)."""
+    del flight
+    return self._solid_levels, self._solid_top_offset
+
   def surface_height(self, flight: stair_mix.Draw, xy):
     """Height (m) of the stair surface under plan point `xy`."""
     centers = self.box_centers(flight)
-    boxes = self.solid
+    boxes = self.solid_at(flight)
     d = xy[None, :] - centers[:, :2]
     lx = boxes.cos * d[:, 0] + boxes.sin * d[:, 1]
     ly = -boxes.sin * d[:, 0] + boxes.cos * d[:, 1]
     inside = (jp.abs(lx) <= boxes.half[:, 0]) & (
         jp.abs(ly) <= boxes.half[:, 1]
     )
-    top = scene.box_tops(self._solid_levels, self._solid_top_offset,
-                         flight.riser)
+    top = scene.box_tops(*self._levels(flight), flight.riser)
     return jp.max(jp.where(inside, top, 0.0), initial=0.0)
 
   def goal_center(self, goal_index: int) -> np.ndarray:
     """Plan centre (m) of the curriculum goal `goal_index`."""
     return self.goal_centers[goal_index].copy()
 
+  def _field(self, info):
+    """(field index, its grid origin (2,) m) of the episode's goal."""
+    return info["goal_index"], self.field.origin
+
   def nav_direction(self, info, xy):
     """Unit plan direction (world) toward the episode's goal at `xy`."""
     f = self.field
-    return navigation.lookup(
-        f.direction, f.origin, f.resolution, info["goal_index"],
-        self._on_own(info, xy)
-    )
+    index, origin = self._field(info)
+    return navigation.lookup(f.direction, origin, f.resolution, index,
+                             self._on_own(info, xy))
 
   def goal_distance(self, info, xy):
     """Path distance (m) from `xy` to the episode's goal."""
     f = self.field
-    return navigation.lookup_distance(
-        f.distance, f.origin, f.resolution, info["goal_index"],
-        self._on_own(info, xy)
-    )
+    index, origin = self._field(info)
+    return navigation.lookup_distance(f.distance, origin, f.resolution, index,
+                                      self._on_own(info, xy))
+
+  def _start(self, flight: stair_mix.Draw):
+    """(x, y, yaw) (m, rad) of the task's nominal start."""
+    del flight
+    start = self.built.start(self._config.task)
+    return jp.array([start.x, start.y]), start.yaw
 
   def start_qpos(self, rng, flight: stair_mix.Draw):
     """Home posture at the task's start, with position and yaw noise."""
     c = self._config
-    start = self.built.start(c.task)
+    start_xy, start_yaw = self._start(flight)
     k_xy, k_yaw = jax.random.split(rng)
-    xy = jp.array([start.x, start.y]) + jax.random.uniform(
+    xy = start_xy + jax.random.uniform(
         k_xy, (2,), minval=-c.start.xy_noise, maxval=c.start.xy_noise
     )
-    yaw = start.yaw + math.radians(c.start.yaw_noise_deg) * jax.random.uniform(
+    yaw = start_yaw + math.radians(c.start.yaw_noise_deg) * jax.random.uniform(
         k_yaw, (), minval=-1.0, maxval=1.0
     )
     if self.mix is not None:

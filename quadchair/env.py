@@ -23,6 +23,7 @@ C MuJoCo on a thread pool called from the same jitted step, for CPUs. The
 env composes its parts, each in its own module:
 
   arena.Arena             staircase, goals and navigation fields, start pose
+                          (shaped_arena: turning staircases in a mix)
   control.ControlLaw      action -> actuator targets: TG, IK, chair rule
   observation.observe     policy and critic observations
   outcome.Judge           reward terms, termination, touch checks
@@ -42,7 +43,6 @@ import ml_collections
 import mujoco
 import numpy as np
 
-from quadchair import arena as arena_lib
 from quadchair import arrival
 from quadchair import chair
 from quadchair import comfort
@@ -58,6 +58,7 @@ from quadchair import posture
 from quadchair import rewards
 from quadchair import scene
 from quadchair import sensors
+from quadchair import shaped_arena
 from quadchair import stair_mix
 from quadchair import stairs
 from quadchair import variant
@@ -219,11 +220,13 @@ class StairEnv:
       spec = spec.replace(riser=tallest,
                           max_riser=max(spec.max_riser, tallest))
     self._slide = stair_mix.active(c.mix)  # boxes and walls move per episode
+    # A mix's turning staircases are laid into the model's box slots.
+    layouts, self._slots = shaped_arena.for_env(c, spec, tallest)
     # The C MuJoCo model of this scene (the evaluator, trip and renderer
     # use it); the physics backend loads its own variant of the same MJCF.
     self.mj_model, built = scene.load(spec, c.task, sensors="mjcf+toe",
                                       suspension=c.chair.suspension,
-                                      slide=self._slide)
+                                      slide=self._slide, slots=self._slots)
     self.mj_model.opt.timestep = c.sim_dt
     self.ids = scene.Ids.resolve(self.mj_model, built)
     self.chair_plant = chair.plant(self.mj_model, self.ids.seat_body)
@@ -238,8 +241,9 @@ class StairEnv:
     self._stand_height = c.stance_depth + stairs.TOE_RADIUS
 
     # The staircase, goals and start; the reward and termination on them.
-    self.arena = arena_lib.Arena(c, built, self.ids, self.mj_model.nmocap,
-                                 home_qpos, self._stand_height)
+    self.arena = shaped_arena.arena(c, built, layouts, self.ids,
+                                    self.mj_model.nmocap, home_qpos,
+                                    self._stand_height)
     self.judge = outcome.Judge(c, self.mj_model, self.ids, self.arena,
                                self._travel_sign, self._episode_steps)
     # The action -> actuator targets at each TG update.
@@ -320,7 +324,7 @@ class StairEnv:
           chair.feedback(data, self.chair_plant)
       )
       data = self.physics.step(data, ctrl, info["mass"], self._n_substeps,
-                               sense=i == last)
+                               sense=i == last, **self._shaped(info))
       info = {**info, **updates, "tg_step": info["tg_step"] + 1}
       return (data, info, fell | self.judge.quick_fall(info, data)), None
 
@@ -329,7 +333,7 @@ class StairEnv:
     )
     # The rays are cast once, on the data each env keeps (stepped, or reset
     # where the episode ended), instead of on both.
-    readings = self.physics.readings(data, lidar=False)
+    readings = self.physics.readings(data, lidar=False, **self._shaped(info))
     info, readings, finite = self.begin_finish(info, readings, data)
     seen = info  # what this decision's observation reads
     out, info = self.conclude(info, readings, action, data, fell, finite)
@@ -348,7 +352,9 @@ class StairEnv:
     select = lambda a, b: jp.where(done, a, b)
     data = jax.tree_util.tree_map(select, r_data, data)
     readings = jax.tree_util.tree_map(select, r_readings, readings)
-    readings = readings._replace(lidar=self.physics.lidar(data))
+    now = {"stairs": select(r_info["stairs"], info["stairs"])}
+    readings = readings._replace(
+        lidar=self.physics.lidar(data, **self._shaped(now)))
     obs = self.observe(
         {k: jax.tree_util.tree_map(select, r_info[k], v)
          for k, v in seen.items()}, readings)
@@ -479,10 +485,21 @@ class StairEnv:
                                    sensors="none" if on_mjx else "toe")
     else:
       model, _ = scene.load(spec, c.task, sensors="mjcf" if on_mjx else "toe",
-                            suspension=c.chair.suspension, slide=self._slide)
+                            suspension=c.chair.suspension, slide=self._slide,
+                            slots=self._slots)
     model.opt.timestep = c.sim_dt
+    shaped = (np.concatenate([self.ids.box_geoms, self.ids.wall_geoms])
+              if self._slots is not None else ())
     return physics.make(c.backend, model, self.ids, c.lidar, impl=c.impl,
-                        nthread=c.mujoco_threads, layout=layout)
+                        nthread=c.mujoco_threads, layout=layout,
+                        shaped_geoms=shaped)
+
+  def _shaped(self, info):
+    """The physics' per-env box sizes of the episode's staircase
+    (`info["stairs"]`); none where the model's boxes are its own."""
+    if self._slots is None:
+      return {}
+    return {"geom_size": self.arena.geom_size(info["stairs"])}
 
   def _reset_episode(self, rng, cur: curriculum.State, active=None,
                      table=None):
@@ -499,11 +516,15 @@ class StairEnv:
     k_scene, k_start, rng = jax.random.split(rng, 3)
     flight, goal_index, mass, distance = self.scene_params(k_scene, cur)
     qpos = self.arena.start_qpos(k_start, flight)
+    shaped = self._shaped({"stairs": flight.kind})
+    if shaped:
+      shaped["mocap_quat"] = self.arena.mocap_quat(flight)
     data = self.physics.reset(
         qpos, jp.asarray(self._home_ctrl, jp.float32),
-        self.arena.mocap_pos(flight, goal_index), mass, active,
+        self.arena.mocap_pos(flight, goal_index), mass, active, **shaped,
     )
-    readings = self.physics.readings(data, lidar)._replace(
+    shaped.pop("mocap_quat", None)
+    readings = self.physics.readings(data, lidar, **shaped)._replace(
         toe_force=jp.zeros((4, 3))
     )
     info = self.initial_info(rng, cur, flight, goal_index, mass, distance,

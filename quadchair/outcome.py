@@ -65,14 +65,14 @@ class Judge:
     a = self._arena
     body = touch.world_points(self.body_samples, geom_xpos, geom_xmat)
     hit = touch.touching(body, self.body_samples.radius,
-                         a.box_centers(flight), a.solid, floor=True)
+                         a.box_centers(flight), a.solid_at(flight), floor=True)
     if a.wall_centers.shape[0]:
-      walls = a.walls_at(flight)
+      walls, wall_set = a.walls_at(flight), a.walls_set_at(flight)
       legs = touch.world_points(self.leg_samples, geom_xpos, geom_xmat)
       hit = hit | touch.touching(body, self.body_samples.radius, walls,
-                                 a.walls, floor=False)
+                                 wall_set, floor=False)
       hit = hit | touch.touching(legs, self.leg_samples.radius, walls,
-                                 a.walls, floor=False)
+                                 wall_set, floor=False)
     return hit
 
   def quick_fall(self, info, data):
@@ -123,7 +123,7 @@ class Judge:
                             data.geom_xmat)
     if c.termination.touch:
       fell = fell | touched
-    b = self._arena.bounds
+    b = self._arena.bounds_at(self._arena.flight_of(info))
     out_of_bounds = (xy[0] < b[0]) | (xy[0] > b[1]) | (xy[1] < b[2]) | (
         xy[1] > b[3]
     )

@@ -13,6 +13,7 @@ import mujoco
 import numpy as np
 
 from quadchair import constants
+from quadchair import stair_shapes
 from quadchair import stairs
 from quadchair import suspension as suspension_lib
 
@@ -92,13 +93,16 @@ def load(
     sensors: str = "mjcf",
     suspension=None,
     slide: bool = False,
+    slots: stair_shapes.Slots | None = None,
 ):
   """Returns (MjModel, StairScene) for a staircase and task.
 
   `sensors` picks one of SENSOR_SETS (MJX accepts only "mjcf": it has no
   net-force contact sensor). `suspension`, a chair.suspension config, adds
   the seat suspension where it is enabled (`quadchair.suspension`).
-  `slide` makes the walls mocap bodies too (`stairs.to_mjcf`).
+  `slide` makes the walls mocap bodies too (`stairs.to_mjcf`); `slots`
+  parks unused boxes into the model so it holds that many
+  (`stair_shapes.park`; the scene returned holds them too).
   """
   if task not in ("ascent", "descent"):
     raise ValueError(f"unknown task {task!r}: use 'ascent' or 'descent'")
@@ -106,6 +110,8 @@ def load(
     raise ValueError(f"unknown sensor set {sensors!r}: use {SENSOR_SETS}")
   spec = spec_from(stair)
   built = stairs.build(spec)
+  if slots is not None:
+    built = stair_shapes.park(built, slots)
   name = stair if isinstance(stair, str) else spec.kind
   xml = stairs.to_mjcf(built, name, task, robot_file=robot_xml.name,
                        slide=slide)
@@ -137,6 +143,7 @@ def load_spec(
     robot_xml: pathlib.Path = constants.ROBOT_XML,
     suspension=None,
     slide: bool = False,
+    slots: stair_shapes.Slots | None = None,
 ):
   """Returns (MjSpec, StairScene): the editable scene of `load` with the
   sensors "mjcf+toe" (and the seat `suspension` where it is enabled), from
@@ -145,6 +152,8 @@ def load_spec(
     raise ValueError(f"unknown task {task!r}: use 'ascent' or 'descent'")
   spec = spec_from(stair)
   built = stairs.build(spec)
+  if slots is not None:
+    built = stair_shapes.park(built, slots)
   name = stair if isinstance(stair, str) else spec.kind
   xml = stairs.to_mjcf(built, name, task, robot_file=robot_xml.name,
                        slide=slide)
@@ -190,6 +199,10 @@ class Ids:
   wall_mocap: np.ndarray
   goal_mocap: int
   body_geoms: np.ndarray  # geoms whose touching the stairs is a failure
+  # The staircase's geoms: its solid boxes' and its walls', in
+  # StairScene.solid_boxes and wall_boxes order.
+  box_geoms: np.ndarray
+  wall_geoms: np.ndarray
 
   @classmethod
   def resolve(cls, model: mujoco.MjModel, built: stairs.StairScene) -> "Ids":
@@ -258,6 +271,8 @@ class Ids:
         ], int),
         goal_mocap=int(model.body_mocapid[body(constants.GOAL_BODY)]),
         body_geoms=np.array(body_geoms),
+        box_geoms=np.array([geom(b.name) for b in built.solid_boxes], int),
+        wall_geoms=np.array([geom(b.name) for b in built.wall_boxes], int),
     )
 
 

@@ -10,14 +10,17 @@ of the mix), so the lowest levels are the same low, wide corridor for every
 entry and the top level is the named staircase itself (and the top level's
 riser spread, scaled likewise, up to `max_riser`).
 
-One MJX model holds every entry: they are straight flights of the env's
-staircase's length, and the env slides its boxes per episode (mocap bodies,
-`stairs.Box.tread_shift`). A step box as long as the longest tread, its
+One MJX model holds every entry. Straight flights of the env's
+staircase's length slide its boxes per episode (mocap bodies,
+`stairs.Box.tread_shift`): a step box as long as the longest tread, its
 front at the step's nosing, lies hidden under the next step wherever the
 tread is shorter, so the boxes' union is the shorter flight exactly
 (tests/test_stair_mix.py); the walls move in for a narrower flight. So a
-mix adds no geom and no collision pair. Turning staircases (l_shaped,
-spiral) need boxes of their own and are refused in a mix for now.
+mix of straight flights adds no geom and no collision pair. A turning
+staircase (l_shaped, spiral) is a layout of its own (`Entries.layouts`,
+quadchair.stair_shapes): its boxes are laid into the model's box slots per
+episode, turned and sized; its riser scales with the level like the
+others', its tread and width stay its own.
 """
 
 import dataclasses
@@ -30,10 +33,11 @@ import numpy as np
 
 from quadchair import stairs
 
-# StairSpec fields every entry shares with the env's staircase: the length
-# of the flight, its floor and landing, its walls.
+# StairSpec fields every straight entry shares with the env's staircase:
+# the length of the flight, its floor and landing, its walls.
 SHARED = ("kind", "num_steps", "floor_length", "landing_length",
           "wall_height", "wall_thickness")
+TURNING = ("l_shaped", "spiral")  # kinds that are layouts of their own
 
 
 def default_config() -> ml_collections.ConfigDict:
@@ -59,6 +63,12 @@ class Entries:
   base_width: float
   kick_max: float  # the curriculum's full riser: difficulty 1
   max_riser: float
+  # Per entry its layout: 0 the env's staircase (slid), k > 0 the turning
+  # geometry layouts[k - 1] (turning entries alike but for the riser share
+  # one).
+  shape: np.ndarray = dataclasses.field(
+      default_factory=lambda: np.zeros(0, np.int32))
+  layouts: tuple[stairs.StairSpec, ...] = ()
 
 
 class Draw(NamedTuple):
@@ -99,12 +109,15 @@ def entries(c, base: stairs.StairSpec, kick_max: float) -> Entries:
       spec = stairs.scene_spec(name)
     except (KeyError, ValueError) as e:
       raise stairs.StairError(f"env.mix.stairs: {e}") from None
+    if spec.kind in TURNING:
+      specs.append(spec)
+      continue
     for field in SHARED:
       if getattr(spec, field) != getattr(base, field):
         raise stairs.StairError(
             f"env.mix.stairs: {name!r} has {field}={getattr(spec, field)!r}"
-            f" where env.stairs has {getattr(base, field)!r}: a mix holds"
-            " straight flights of the env's staircase's length only")
+            f" where env.stairs has {getattr(base, field)!r}: a straight"
+            " entry of a mix is a flight of the env's staircase's length")
     if spec.tread > base.tread or spec.width > base.width:
       raise stairs.StairError(
           f"env.mix.stairs: {name!r} (tread {spec.tread} m, width"
@@ -117,17 +130,40 @@ def entries(c, base: stairs.StairSpec, kick_max: float) -> Entries:
         f"env.mix.max_riser={c.max_riser} m is below a staircase's riser:"
         f" raise it to at least {max(s.riser for s in specs)} m")
   w = np.asarray(weights, float)
+  layouts, shape = _layouts(specs)
+  turning = shape > 0  # their tread and width are their layouts' own
   return Entries(
       names=names,
       probs=w / w.sum(),
       riser=np.array([s.riser for s in specs]),
-      tread=np.array([s.tread for s in specs]),
-      width=np.array([s.width for s in specs]),
+      tread=np.where(turning, base.tread, [s.tread for s in specs]),
+      width=np.where(turning, base.width, [s.width for s in specs]),
       base_tread=base.tread,
       base_width=base.width,
       kick_max=kick_max,
       max_riser=c.max_riser,
+      shape=shape,
+      layouts=layouts,
   )
+
+
+def _layouts(specs):
+  """(distinct turning geometries, each spec's layout index: 0 straight)."""
+  layouts, shape = [], []
+  for spec in specs:
+    if spec.kind not in TURNING:
+      shape.append(0)
+      continue
+    geometry = spec.replace(riser=0.0)
+    if geometry not in layouts:
+      layouts.append(geometry)
+    shape.append(layouts.index(geometry) + 1)
+  return tuple(layouts), np.array(shape, np.int32)
+
+
+def has_turning(e: Entries | None) -> bool:
+  """Whether a mix lays turning staircases into the box slots."""
+  return e is not None and len(e.layouts) > 0
 
 
 def max_riser(e: Entries, curriculum_riser: float) -> float:

@@ -96,8 +96,6 @@ def test_draw_follows_the_weights():
 
 
 @pytest.mark.parametrize("names, weights, match", [
-    (["l_shaped"], (), "kind='l_shaped'"),
-    (["spiral"], (), "kind='spiral'"),
     (["domestic"], (), "num_steps=12"),
     (["stairs", "steep_18"], (1,), "weights has 1 values for 2"),
     (["stairs"], (0,), "positive sum"),
@@ -188,8 +186,8 @@ def test_a_staircase_the_mix_cannot_hold_is_refused_at_start():
   from quadchair import env as env_lib  # pylint: disable=import-outside-toplevel
 
   c = env_lib.default_config("ascent")
-  c.mix = _mix(["straight", "spiral"])
-  with pytest.raises(ValueError, match="env.mix.stairs: 'spiral'"):
+  c.mix = _mix(["straight", "domestic"])
+  with pytest.raises(ValueError, match="env.mix.stairs: 'domestic'"):
     env_lib.check_config(c)
   c.mix = _mix(["steep_20"], max_riser=0.35)
   c.curriculum.top_riser_above = 0.1  # 20 cm x 22 / 12 at the top: 37 cm
