@@ -29,7 +29,8 @@ env composes its parts, each in its own module:
   outcome.Judge           reward terms, termination, touch checks
   episode_metrics         what each step logs in `State.metrics`
 
-and keeps the Brax interface, the step's order and the episode's info. The per-decision functions (`control`, `quick_fall`, `finish_step`,
+and keeps the Brax interface, the step's order and the episode's info.
+The per-decision functions (`control`, `quick_fall`, `finish_step`,
 `initial_info`, `observe`) are public and backend-free: the CPU MuJoCo
 evaluator calls the same ones (`cpu_sim.Controller`).
 """
@@ -40,7 +41,6 @@ from brax.envs.base import State
 import jax
 import jax.numpy as jp
 import ml_collections
-import mujoco
 import numpy as np
 
 from quadchair import arrival

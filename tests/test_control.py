@@ -35,8 +35,9 @@ def start(env):
 
 def _law(env, start, info, action):
   _, d = start
-  return env.control_law(info, jp.asarray(d.xpos[env.ids.trunk]),
-                         jp.asarray(d.xmat[env.ids.trunk]).reshape(3, 3), action,
+  trunk = env.ids.trunk
+  return env.control_law(info, jp.asarray(d.xpos[trunk]),
+                         jp.asarray(d.xmat[trunk]).reshape(3, 3), action,
                          chair.feedback(d, env.chair_plant))
 
 
@@ -55,8 +56,8 @@ def test_faded_out_the_legs_hold_the_home_pose(env, start):
   action = jp.full((env.action_size,), 0.9)
   ctrl, updates = _law(env, start, info, action)
   legs = env.ids.leg_act.reshape(-1)
-  np.testing.assert_allclose(np.asarray(ctrl)[legs],
-                             env._home_ctrl[legs], atol=1e-5)  # pylint: disable=protected-access
+  home = env._home_ctrl  # pylint: disable=protected-access
+  np.testing.assert_allclose(np.asarray(ctrl)[legs], home[legs], atol=1e-5)
   np.testing.assert_allclose(updates["targets"], env.stance, atol=1e-6)
   assert float(updates["fade"]) == 0.0
 

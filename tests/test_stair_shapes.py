@@ -154,8 +154,8 @@ def test_straight_entries_answer_as_in_a_mix_of_straight_flights(world):
   c, arena, _ = world
   c2 = _config(c.task)
   c2.mix.stairs = MIX[:2]
-  plain = arena_lib.Arena(c2, arena.built, arena._ids, arena._nmocap,  # pylint: disable=protected-access
-                          np.zeros(1), 0.5)
+  ids, nmocap = arena._ids, arena._nmocap  # pylint: disable=protected-access
+  plain = arena_lib.Arena(c2, arena.built, ids, nmocap, np.zeros(1), 0.5)
   xy = _grid(arena.built, 0.25)
   for i in (0, 1):
     flight = _draw(arena, i)
