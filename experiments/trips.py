@@ -1,7 +1,7 @@
 """The whole trip with the shipped policies, over many seeds (issue 15.5).
 
   python experiments/trips.py --trips 20 --workers 2 [--riser 0.12] \
-      [--task ascent --task descent] [--out runs/trips] \
+      [--task ascent --task descent] [--out runs/trips] [--stairs NAME] \
       [--executor ray [--ray-address HOST:PORT] [--retries 2]]
 
 For each task, `quadchair.trip` (drive, detect the stairs, transform, climb,
@@ -17,6 +17,13 @@ ramp-down and card settings is reused, so an interrupted run resumes. The
 trips run on this machine's process pool, or with `--executor ray` on Ray
 actors (quadchair.executor), the policy loaded once per worker; what each
 trip writes comes back here, whichever machine ran it.
+
+`--stairs NAME` runs them on another named staircase (trip.named_trip_spec:
+l_shaped, spiral_12, ...) at its own riser unless --riser, and keeps them
+apart: reports under runs/trips_NAME, the table, with a row per trip (how
+it ended, in which phase, the time in each), in
+experiments/stairs/trips_NAME.md, seed 0's video as
+experiments/stairs/figures/trip_NAME_TASK.mp4.
 """
 
 import argparse
@@ -41,9 +48,11 @@ compat.import_mjx_quietly()
 from quadchair import checkpoint  # pylint: disable=wrong-import-position
 from quadchair import evaluate  # pylint: disable=wrong-import-position
 from quadchair import executor as executor_lib  # pylint: disable=wrong-import-position
+from quadchair import stairs  # pylint: disable=wrong-import-position
 from quadchair import trip  # pylint: disable=wrong-import-position
 
 PHASES = ("drive", "to_walk", "climb", "settle", "to_wheel", "drive_goal")
+STRAIGHT = "straight"  # the default staircase, whose outputs predate --stairs
 
 
 def run_trip(state, item) -> tuple[dict, bytes | None]:
@@ -87,8 +96,11 @@ def run_task(task: str, args, executor) -> tuple[list, list]:
   `executor`."""
   policy_dir = args.policies / task
   overrides = checkpoint.card_settings(policy_dir)
-  stamp = json.dumps([_stamp(policy_dir), args.riser,
-                      list(args.start_noise), args.settle_s, overrides])
+  key = [_stamp(policy_dir), args.spec.riser, list(args.start_noise),
+         args.settle_s, overrides]
+  if args.stairs != STRAIGHT:
+    key.append(args.stairs)
+  stamp = json.dumps(key)
   reports, todo = {}, []
   for seed in range(args.trips):
     report = _kept(args.out / task / str(seed) / "report.json", stamp)
@@ -96,7 +108,7 @@ def run_task(task: str, args, executor) -> tuple[list, list]:
       reports[seed] = report
       continue
     cfg = trip.TripConfig(
-        task=task, spec=trip.trip_spec(riser=args.riser), seed=seed,
+        task=task, spec=args.spec, seed=seed,
         fps=10.0 if seed == 0 and args.videos else 0.0,
         start_noise=tuple(args.start_noise),
         settle_s=args.settle_s, env_overrides=overrides)
@@ -138,7 +150,25 @@ def _seat_a_w(reports, phase: str) -> str:
   return f"{sum(vals) / len(vals):.2f} ({len(vals)})" if vals else "-"
 
 
-def task_table(task: str, reports: list, riser: float, lost=()) -> str:
+def trip_rows(reports: list) -> list[str]:
+  """A row per trip: its outcome (the failure's reason), the phase it
+  ended in, each phase's duration (s)."""
+  head = ["seed", "outcome", "ended in"] + [f"{p} (s)" for p in PHASES]
+  rows = ["| " + " | ".join(head) + " |",
+          "| " + " | ".join("---" for _ in head) + " |"]
+  for r in reports:
+    phases = r["phases_run"]
+    outcome = "success" if r["success"] else r["failure"]
+    times = [f"{r['phases'][p]['duration_s']:.2f}" if p in r["phases"]
+             else "-" for p in PHASES]
+    rows.append("| " + " | ".join(
+        [str(r["seed"]), outcome, phases[-1] if phases else "-"] + times)
+                + " |")
+  return rows
+
+
+def task_table(task: str, reports: list, riser: float, lost=(),
+               stairs: str = STRAIGHT) -> str:
   n = len(reports)
   wins = sum(r["success"] for r in reports)
   lo, hi = evaluate.wilson(wins, n)
@@ -146,8 +176,9 @@ def task_table(task: str, reports: list, riser: float, lost=()) -> str:
                              if not r["success"])
   distinct = len({json.dumps([r["success"], r["failure"], r["time_s"],
                               r["final_xy"]]) for r in reports})
+  where = "" if stairs == STRAIGHT else f"{stairs}, "
   lines = [
-      f"## {task}, riser {riser * 100:.0f} cm", "",
+      f"## {task}, {where}riser {riser * 100:.0f} cm", "",
       f"Success {wins} of {n}: {wins / n:.2f} (95 % CI {lo:.2f}-{hi:.2f});"
       " video of seed 0: "
       f"{reports[0].get('video', 'none')}. Distinct trips (by outcome, end"
@@ -163,7 +194,26 @@ def task_table(task: str, reports: list, riser: float, lost=()) -> str:
       "| " + " | ".join("---" for _ in PHASES) + " |",
       "| " + " | ".join(_seat_a_w(reports, p) for p in PHASES) + " |",
   ]
+  if stairs != STRAIGHT:
+    lines += ["", "Each trip:", "", *trip_rows(reports)]
   return "\n".join(lines)
+
+
+def _defaults(args):
+  """Fills --out, --md and --videos by the staircase: the straight's keep
+  their places, another's go next to experiments/stairs."""
+  straight = args.stairs == STRAIGHT
+  name = "" if straight else f"_{args.stairs}"
+  if args.out is None:
+    args.out = ROOT / "runs" / f"trips{name}"
+  if args.md is None:
+    args.md = ROOT / "experiments" / (
+        "trips.md" if straight else f"stairs/trips{name}.md")
+  if args.videos is None:
+    args.videos = ROOT / "experiments" / (
+        "figures" if straight else "stairs/figures")
+  args.videos = pathlib.Path(args.videos) if args.videos else None
+  args.video_prefix = "" if straight else f"{args.stairs}_"
 
 
 def main():
@@ -171,7 +221,11 @@ def main():
   p.add_argument("--task", action="append", choices=("ascent", "descent"))
   p.add_argument("--trips", type=int, default=20)
   p.add_argument("--workers", type=int, default=2)
-  p.add_argument("--riser", type=float, default=0.12, help="m")
+  p.add_argument("--stairs", default=STRAIGHT, metavar="NAME",
+                 help="a named staircase (trip.named_trip_spec; default:"
+                 " straight)")
+  p.add_argument("--riser", type=float, default=None,
+                 help="m (default: the staircase's, 0.12 for straight)")
   p.add_argument("--start-noise", type=float, nargs=3,
                  default=(0.3, 0.1, 5.0), metavar=("X_M", "Y_M", "YAW_DEG"),
                  help="start drawn per seed within +- these of the nominal"
@@ -180,33 +234,41 @@ def main():
                  help="the post-climb TG ramp-down (s; default: trip's)")
   p.add_argument("--policies", type=pathlib.Path,
                  default=ROOT / "models" / "policies")
-  p.add_argument("--out", type=pathlib.Path, default=ROOT / "runs" / "trips")
-  p.add_argument("--md", type=pathlib.Path,
-                 default=ROOT / "experiments" / "trips.md")
-  p.add_argument("--videos", type=lambda v: pathlib.Path(v) if v else None,
-                 default=ROOT / "experiments" / "figures",
+  p.add_argument("--out", type=pathlib.Path, default=None,
+                 help="reports (default: runs/trips, runs/trips_NAME for"
+                 " --stairs NAME)")
+  p.add_argument("--md", type=pathlib.Path, default=None,
+                 help="the table (default: experiments/trips.md,"
+                 " experiments/stairs/trips_NAME.md for --stairs NAME)")
+  p.add_argument("--videos", default=None,
                  help="where seed 0's trip.mp4 is kept as trip_TASK.mp4"
-                 " (empty: no video is rendered)")
+                 " (default: experiments/figures; for --stairs NAME,"
+                 " experiments/stairs/figures as trip_NAME_TASK.mp4;"
+                 " empty: no video is rendered)")
   executor_lib.add_flags(p)
   args = p.parse_args()
+  _defaults(args)
   tasks = args.task or ["ascent", "descent"]
   by_task, lost = {}, {}
   try:
+    args.spec = trip.named_trip_spec(args.stairs, args.riser)
     with executor_lib.from_args(args, args.workers) as ex:
       for t in tasks:
         by_task[t], lost[t] = run_task(t, args, ex)
-  except (executor_lib.ExecutorError, trip.TripError) as e:
+  except (executor_lib.ExecutorError, trip.TripError,
+          stairs.StairError) as e:
     print(f"error: {e}", file=sys.stderr)
     sys.exit(2)
   for t in tasks:  # seed 0's video, kept next to the table
     video = args.out / t / "0" / "trip.mp4"
     if args.videos and video.is_file():
-      kept = args.videos / f"trip_{t}.mp4"
+      kept = args.videos / f"trip_{args.video_prefix}{t}.mp4"
       shutil.copyfile(video, kept)
       by_task[t][0]["video"] = str(kept.relative_to(ROOT))
   cmd = " ".join(["python experiments/trips.py"] + sys.argv[1:])
   x, y, yaw = args.start_noise
-  text = ("# Whole trips with the shipped policies\n\nWritten by\n\n    "
+  on = "" if args.stairs == STRAIGHT else f" on {args.stairs}"
+  text = (f"# Whole trips{on} with the shipped policies\n\nWritten by\n\n    "
           + cmd + "\n\nfrom `quadchair.trip`'s reports (OUT/TASK/SEED/"
           "report.json), policies from models/policies/, each with the env"
           " settings its card was evaluated with (eval.json's"
@@ -217,8 +279,8 @@ def main():
           f" {trip.SETTLE_S:g} s;"
           " experiments/archive/trips_settle_1s.md holds the same ascent"
           " trips with the earlier 1 s).\n\n"
-          + "\n\n".join(task_table(t, by_task[t], args.riser, lost[t])
-                        for t in tasks) + "\n")
+          + "\n\n".join(task_table(t, by_task[t], args.spec.riser, lost[t],
+                                   args.stairs) for t in tasks) + "\n")
   args.md.write_text(text)
   (args.out / "summary.json").write_text(json.dumps(
       {t: [{k: r[k] for k in ("seed", "success", "failure", "time_s")}

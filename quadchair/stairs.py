@@ -38,6 +38,7 @@ STAND_HEIGHT = 0.488  # m from the walking surface to the trunk origin (home).
 # (0 <-> 800 N at 5 Hz in C MuJoCo).
 MIN_STEP = 0.002  # m
 SUNK_TOP = -0.01  # m
+LEVEL_STEP = 0.005  # m between the samples that find where a level ends
 
 
 class StairError(ValueError):
@@ -499,6 +500,112 @@ def _spiral(spec: StairSpec) -> StairScene:
            "descent": GoalBox((start.x, start.y), (0.4, 0.4))}
   bounds = (-r1, r1, -r1, r1)
   return StairScene(spec, tuple(boxes), starts, goals, bounds)
+
+
+# ---------------------------------------------------------------------------
+# Lanes onto and off the stairs (the trip's plan)
+# ---------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class Lane:
+  """A straight lane between a staircase and its floor or landing (plan, m).
+
+  The line through `pose` along its yaw, which points up the flight;
+  `edge` is where it meets the stairs (the first riser, or the top edge of
+  the last flight) and `end` where the level floor or landing beyond them
+  ends (an end wall, the outer wall or the landing's far edge).
+  """
+
+  pose: Pose2D
+  edge: tuple[float, float]
+  end: tuple[float, float]
+
+
+def lanes(scene: StairScene) -> dict[str, Lane]:
+  """The bottom lane, through the ascent's start (on the floor), and the
+  top lane, through the descent's start (on the landing).
+
+  Straight and L-shaped lanes follow their flights (the formulas are the
+  builders'); the spiral's are tangents to its walking circle, their edges
+  and ends from its boxes and outer wall.
+  """
+  spec = scene.spec
+  if spec.kind == "flat":
+    raise StairError("a flat floor has no stairs: use kind straight")
+  up, down = scene.starts["ascent"], scene.starts["descent"]
+  if spec.kind == "spiral":
+    return _spiral_lanes(scene, up, down)
+  if spec.kind == "straight":
+    x_land = (spec.num_steps - 1) * spec.tread
+    top = ((x_land, 0.0), (x_land + spec.landing_length, 0.0))
+  else:  # l_shaped: the second flight rises along +y at x = xc
+    n2, w = spec.num_steps - spec.first_flight, spec.width
+    xc = (spec.first_flight - 1) * spec.tread + w / 2
+    y_land = w / 2 + (n2 - 1) * spec.tread
+    top = ((xc, y_land), (xc, y_land + spec.landing_length))
+  return {"bottom": Lane(up, (0.0, 0.0), (-spec.floor_length, 0.0)),
+          "top": Lane(down, *top)}
+
+
+def _spiral_lanes(scene: StairScene, up: Pose2D, down: Pose2D):
+  """The spiral's lanes: tangents at its starts, meeting the first riser
+  (step 1's near face) and the top edge (the landing's near face). Each
+  lane's floor or landing ends where its level surface does (the bottom
+  lane runs under the landing's slabs, which the surface heights and the
+  navigation field count as landing) or at the outer wall."""
+  boxes = {b.name: b for b in scene.boxes}
+  first = min(n for n in boxes if n.startswith("landing_"))
+  r1 = scene.spec.spiral_outer_radius
+  out = {}
+  for name, pose, box, sign in (("bottom", up, boxes["step_01"], -1),
+                                ("top", down, boxes[first], 1)):
+    edge = _face_hit(pose, box)
+    wall = _along(pose, _circle_hit(pose, r1, sign))
+    end = _level_end(scene, pose, _along(pose, edge), wall)
+    out[name] = Lane(pose, edge, end)
+  return out
+
+
+def _level_end(scene: StairScene, pose: Pose2D, edge: float, wall: float):
+  """The last plan point, LEVEL_STEP apart from `edge` (m along the line
+  through `pose`) toward `wall` (m along it), whose surface is as high as
+  the one just past the edge."""
+  sign = math.copysign(1.0, wall - edge)
+  t = edge + sign * LEVEL_STEP * np.arange(
+      1, int(abs(wall - edge) / LEVEL_STEP) + 1)
+  x = pose.x + t * math.cos(pose.yaw)
+  y = pose.y + t * math.sin(pose.yaw)
+  h = scene.surface_height(x, y)
+  off = np.flatnonzero(np.abs(h - h[0]) > 1e-9)
+  last = off[0] - 1 if len(off) else len(t) - 1
+  return (float(x[last]), float(y[last]))
+
+
+def _along(pose: Pose2D, p) -> float:
+  """Distance (m) of plan point `p` along `pose`'s heading from it."""
+  return ((p[0] - pose.x) * math.cos(pose.yaw)
+          + (p[1] - pose.y) * math.sin(pose.yaw))
+
+
+def _face_hit(pose: Pose2D, b: Box) -> tuple[float, float]:
+  """Where the line through `pose` meets box `b`'s near face (local -y:
+  the riser of a spiral's step or landing slab)."""
+  c, s = math.cos(b.yaw), math.sin(b.yaw)
+  qx = b.center_xy[0] + b.half_size[1] * s
+  qy = b.center_xy[1] - b.half_size[1] * c
+  ux, uy = math.cos(pose.yaw), math.sin(pose.yaw)
+  t = ((qx - pose.x) * s - (qy - pose.y) * c) / (ux * s - uy * c)
+  return (pose.x + t * ux, pose.y + t * uy)
+
+
+def _circle_hit(pose: Pose2D, radius: float, sign: int):
+  """Where the line through `pose` meets the circle of `radius` about the
+  origin, ahead of it (sign +1) or behind it (-1)."""
+  ux, uy = math.cos(pose.yaw), math.sin(pose.yaw)
+  b = pose.x * ux + pose.y * uy
+  t = -b + sign * math.sqrt(b * b - (pose.x**2 + pose.y**2) + radius**2)
+  return (pose.x + t * ux, pose.y + t * uy)
 
 
 # ---------------------------------------------------------------------------

@@ -13,13 +13,27 @@ does; --set wins over them, --no-card-settings leaves them out.
 
 Scene (`trip_spec`): a corridor, the paper's straight staircase, its landing
 and a second corridor on the landing; the env's StairSpec with a longer
-floor before the first riser and a longer landing. Ascent starts on the
-lower floor and ends on the landing; descent the other way round. The robot
-faces +x throughout: descent drives and walks backwards, the seat turned to
-face the travel direction (the reference's descent, unity_reference.md 2).
+floor before the first riser and a longer landing. `--stairs` names another
+(`named_trip_spec`): a straight or L-shaped one gets the same 8 m floor and
+landing, a spiral keeps its own (a walled drum). Ascent
+starts on the lower floor and ends on the landing; descent the other way
+round. The plan (`Course`) is two straight lanes from stairs.lanes: the
+approach to the stairs (through the stair policy's start, along its
+heading) and the departure from them (through the climb's goal, along the
+flight just left: the L's second flight, the spiral's tangent there); on
+the straight staircase both are the x axis. The robot faces up the flight
+on both: descent drives and walks backwards, the seat turned to face the
+travel direction (the reference's descent, unity_reference.md 2). Between
+the lanes the climb turns with the env's direction field. A spiral leaves
+next to no room to drive: along its tangents the floor ends under the
+landing's slabs 0.94 m behind the stair policy's start and the landing
+0.71 m past the climb's goal (spiral_12), both within the trip's 1 m
+margin, so both ways the trip starts at its wheeled stop (the descent's
+held WHEEL_CLEARANCE from the top edge, its walk starting 0.17 m farther
+up the landing than the policy's start) and ends in the climb's goal.
 
 Phases, in order (`PHASES`), each a public method of `Trip`:
-  drive       on wheels (wheeled.SwerveDrive) along the corridor at CRUISE.
+  drive       on wheels (wheeled.SwerveDrive) along the approach at CRUISE.
               The two side LiDARs scan the floor in their sagittal planes
               (`lidar_scan`, `detect_stairs`); from the first riser's face
               (ascent) or from the gap past the top edge (descent, where
@@ -38,7 +52,8 @@ Phases, in order (`PHASES`), each a public method of `Trip`:
               robot's actual state instead of a reset.
   settle      the TG amplitude ramps to zero, the feet come to the stance.
   to_wheel    walking stance -> wheeled posture (wheeled.walk_to_wheel).
-  drive_goal  on wheels to the trip goal, braking to a stop inside it.
+  drive_goal  on wheels along the departure to the trip goal, braking to a
+              stop inside it.
 
 A safety supervisor (quadchair.supervisor) watches the trip: no
 transformation with the toes on different stair levels, and after each
@@ -65,7 +80,9 @@ filters run over the whole recording, `Recorder.weigh`); the same per mode
 (`modes`: wheels = drive + drive_goal, walking = climb, transitions = the
 rest); the transitions' peak trunk roll/pitch, seat pitch and legs in
 contact against wheeled's bounds; overall success, time and the failure
-reason.
+reason. Positions in `events` (`*_x`, m) lie along the lane of their phase
+(stop and walk start on the approach, climb end on the departure); the
+goal offset is along and across the departure.
 """
 
 import os
@@ -129,6 +146,10 @@ NEAR_M = 0.8  # m, hits this close (along travel) define the floor level
 AHEAD_M = 0.3  # m, stairs are looked for beyond this (along travel)
 RANGE_MARGIN = 0.2  # m, rays expected to hit within range minus this
 MAP_MARGIN = 0.2  # m, map fallback begins this before the braking point
+# m, a wheeled stop keeps its nearest wheel contact this far from the
+# stairs' start (more than the LiDAR's error at a slanted edge, 8 cm on
+# the spiral's)
+WHEEL_CLEARANCE = 0.15
 # s, TG amplitude ramp-down after the climb (stepping to a stop), from the
 # env's arrival fade: the climb now ends standing in the goal (issue 29),
 # the fade near 0; before, the ascent policy arrived at 1-2 m/s and a 1 s
@@ -162,16 +183,14 @@ class TripError(ValueError):
 
 def named_trip_spec(name: str, riser: float | None = None
                     ) -> stairs.StairSpec:
-  """A named staircase (stairs.SCENES) between the trip's corridor and long
-  landing, at its own riser unless `riser` (m). The trip's drive and stair
-  finder follow a straight corridor, so only straight flights qualify."""
+  """A named staircase (stairs.SCENES) at its own riser unless `riser` (m);
+  a straight or L-shaped one between the trip's corridor and long landing
+  (a spiral's floor and landing are its own)."""
   spec = stairs.scene_spec(name)
-  if spec.kind != "straight":
+  if spec.kind == "flat":
     raise TripError(
-        f"--stairs {name}: the trip drives straight flights only (a"
-        f" {spec.kind} staircase needs a turning drive and stair finder);"
-        f" evaluate the climb with python -m quadchair.evaluate --stairs"
-        f" {name}")
+        f"--stairs {name}: a flat floor has no stairs to find; for a trip"
+        " without risers use --stairs straight --riser 0")
   fields = {k: v for k, v in vars(spec).items()
             if k not in ("floor_length", "landing_length")}
   if riser is not None:
@@ -600,40 +619,113 @@ def trunk_tilt(data, trunk: int) -> float:
 
 
 @dataclasses.dataclass(frozen=True)
+class Lane:
+  """A lane's line in the plan: `heading` (rad, up the flight; the robot
+  faces it) and `offset` (m, the line's distance across it from the world
+  origin). Positions along it (`along`, m) are measured from the foot of
+  the world origin's perpendicular, so on the straight staircase's x axis
+  they are world x, bit for bit."""
+
+  heading: float
+  offset: float
+
+  @classmethod
+  def through(cls, pose: stairs.Pose2D) -> "Lane":
+    c, s = math.cos(pose.yaw), math.sin(pose.yaw)
+    return cls(pose.yaw, pose.x * -s + pose.y * c)
+
+  @property
+  def unit(self) -> np.ndarray:
+    """(2,) unit vector along the heading."""
+    return np.array([math.cos(self.heading), math.sin(self.heading)])
+
+  @property
+  def normal(self) -> np.ndarray:
+    """(2,) unit vector across it, to the left."""
+    return np.array([-math.sin(self.heading), math.cos(self.heading)])
+
+  def along(self, xy) -> float:
+    """Position (m) of plan point (or velocity) `xy` along the lane."""
+    c, s = math.cos(self.heading), math.sin(self.heading)
+    return float(xy[0] * c + xy[1] * s)
+
+  def across(self, xy) -> float:
+    """Signed offset (m) of plan point `xy` left of the lane's line."""
+    c, s = math.cos(self.heading), math.sin(self.heading)
+    return float(xy[0] * -s + xy[1] * c - self.offset)
+
+  def point(self, x: float) -> tuple[float, float]:
+    """The plan point at `x` along the lane (m)."""
+    c, s = math.cos(self.heading), math.sin(self.heading)
+    return (x * c - self.offset * s, x * s + self.offset * c)
+
+  def yaw_error(self, yaw: float) -> float:
+    """`yaw` (rad) less the heading, in [-pi, pi]."""
+    return math.remainder(yaw - self.heading, 2 * math.pi)
+
+
+@dataclasses.dataclass(frozen=True)
 class Course:
-  """The trip's plan along x (m); the robot faces +x throughout."""
+  """The trip's plan: an approach lane to the stairs and a departure lane
+  from them (stairs.lanes: the bottom lane for the ascent's approach, the
+  top lane for its departure, the other way round for the descent). The
+  robot faces each lane's heading, up the flight; the descent drives and
+  walks backwards. Positions ("_x") are m along the lane they lie on:
+  start, stairs, walk start and stop on the approach; climb goal and goal
+  on the departure. On the straight staircase both lanes are the x axis.
+
+  Where the floor or landing is too short for the trip's margin (the
+  spiral's), the drive starts no nearer the stairs than its stop and the
+  trip goal is no nearer than the climb's goal: the drive before the
+  stairs, or the drive after them, shrinks to what the geometry allows
+  (to nothing: the trip ends in the climb's goal).
+  """
 
   travel: float  # +1 ascent, -1 descent (driven and walked backwards)
+  approach: Lane
+  departure: Lane
   start_x: float
   goal_x: float
   stair_x: float  # the stairs' start: first riser (ascent), top edge
   walk_start_x: float  # the stair policy's start, in the walking stance
   # Distance before stair_x of the wheeled stop from which the walking
   # transition (which moves the trunk by the walk shift) ends at
-  # walk_start_x.
+  # walk_start_x; at least the wheels' reach plus WHEEL_CLEARANCE, where
+  # the walk then starts that much farther from the stairs (the spiral's
+  # descent, whose policy start lies 0.71 m from the top edge).
   stop_standoff: float
   climb_goal_x: float  # the env's goal for the climb
 
   @classmethod
   def plan(cls, cfg: TripConfig, env: env_lib.StairEnv, goal_index: int,
-           shift: float) -> "Course":
-    spec = cfg.spec
+           shift: float, reach: float) -> "Course":
+    """`shift`: the walking transition's forward trunk travel (m);
+    `reach`: the wheel contacts' farthest distance ahead of or behind the
+    trunk (m)."""
     descent = cfg.task == "descent"
     travel = -1.0 if descent else 1.0
-    x_land = (spec.num_steps - 1) * spec.tread
-    lo = -spec.floor_length + cfg.margin
-    hi = x_land + spec.landing_length - cfg.margin
-    stair_x = x_land if descent else 0.0
-    walk_start_x = float(env.arena.built.start(cfg.task).x)
-    return cls(
-        travel=travel,
-        start_x=hi if descent else lo,
-        goal_x=lo if descent else hi,
-        stair_x=stair_x,
-        walk_start_x=walk_start_x,
-        stop_standoff=abs(walk_start_x - stair_x) + travel * shift,
-        climb_goal_x=float(env.arena.goal_center(goal_index)[0]),
-    )
+    built = env.arena.built
+    lanes = stairs.lanes(built)
+    on, off = ((lanes["top"], lanes["bottom"]) if descent
+               else (lanes["bottom"], lanes["top"]))
+    approach, departure = Lane.through(on.pose), Lane.through(off.pose)
+    stair_x = approach.along(on.edge)
+    walk = built.start(cfg.task)
+    walk_start_x = approach.along((walk.x, walk.y))
+    stop_standoff = max(abs(walk_start_x - stair_x) + travel * shift,
+                        reach + WHEEL_CLEARANCE)
+    stop_x = stair_x - travel * stop_standoff
+    start_x = approach.along(on.end) + travel * cfg.margin
+    if travel * (stop_x - start_x) < 0:
+      start_x = stop_x
+    climb_goal_x = departure.along(env.arena.goal_center(goal_index))
+    goal_x = departure.along(off.end) - travel * cfg.margin
+    if travel * (goal_x - climb_goal_x) < 0:
+      goal_x = climb_goal_x
+    return cls(travel=travel, approach=approach, departure=departure,
+               start_x=start_x, goal_x=goal_x, stair_x=stair_x,
+               walk_start_x=walk_start_x, stop_standoff=stop_standoff,
+               climb_goal_x=climb_goal_x)
 
   def to_stairs(self, x: float) -> float:
     """From x to the stairs' start along the travel direction (m)."""
@@ -659,11 +751,12 @@ class StairFinder:
 
   def __call__(self):
     d, ev, course = self.data, self.events, self.course
+    lane = course.approach
     seen = detect_stairs(
         lidar_scan(self.model, d, self.ids, self._dirs),
-        d.xpos[self.ids.trunk].copy(), np.array([course.travel, 0.0]),
+        d.xpos[self.ids.trunk].copy(), course.travel * lane.unit,
         up=course.travel > 0)
-    true = course.to_stairs(float(d.xpos[self.ids.trunk][0]))
+    true = course.to_stairs(lane.along(d.xpos[self.ids.trunk]))
     if seen is not None:
       if "lidar_first_seen_m" not in ev:
         ev["lidar_first_seen_m"] = seen
@@ -681,8 +774,9 @@ class StairFinder:
 
 
 class Wheels:
-  """The phases on wheels: cruise along the lane y = 0, brake to a stop at
-  a target, hold still. `step` is the trip's recorded physics step."""
+  """The phases on wheels: cruise along a lane (its line, facing its
+  heading), brake to a stop at a target, hold still. `step` is the trip's
+  recorded physics step."""
 
   def __init__(self, model, data, ids, geom, rec: Recorder, step,
                travel: float):
@@ -690,19 +784,22 @@ class Wheels:
     self.rec, self.step, self.travel = rec, step, travel
     self._wheel_q, _ = wheeled.joint_addresses(model, constants.WHEEL_JOINTS)
 
-  def lane_command(self, speed: float) -> np.ndarray:
-    """Body twist: `speed` along +x (world) while holding y = 0, yaw = 0."""
+  def lane_command(self, speed: float, lane: Lane) -> np.ndarray:
+    """Body twist: `speed` along the lane's heading while holding its line
+    and facing its heading."""
     d = self.data
     rot = d.xmat[self.ids.trunk].reshape(3, 3)
     yaw = math.atan2(rot[1, 0], rot[0, 0])
-    v_world = np.array([speed, -LANE_GAIN * d.qpos[1]])
+    v_world = (speed * lane.unit
+               - LANE_GAIN * lane.across(d.qpos[:2]) * lane.normal)
     c, s = math.cos(yaw), math.sin(yaw)
     v_body = np.array([c * v_world[0] + s * v_world[1],
                        -s * v_world[0] + c * v_world[1]])
-    return np.array([v_body[0], v_body[1], -HEADING_GAIN * yaw])
+    return np.array([v_body[0], v_body[1],
+                     -HEADING_GAIN * lane.yaw_error(yaw)])
 
-  def drive(self, target):
-    """Drives along x; stops where the remaining distance reaches 0.
+  def drive(self, target, lane: Lane):
+    """Drives along `lane`; stops where the remaining distance reaches 0.
 
     `target()` is asked every SCAN_PERIOD: a float is a new estimate of the
     distance to go (m, signed), None keeps the current one (integrated
@@ -722,16 +819,18 @@ class Wheels:
         speed = min(CRUISE, math.sqrt(2 * BRAKE * max(remaining, 0.0)))
       # Braking from the actual speed at the drive's slew rate: start it
       # where the stop lands on the target.
-      coast = (d.qvel[0]**2) / (2 * wheeled.MAX_ACCEL[0])
+      speed_along = lane.along(d.qvel[:2])
+      coast = (speed_along**2) / (2 * wheeled.MAX_ACCEL[0])
       if remaining is not None and remaining <= max(STOP_TOL, coast):
         steer, w, parked = drive.park(dt)
       else:
-        steer, w = drive.step(self.lane_command(self.travel * speed), dt)
+        steer, w = drive.step(
+            self.lane_command(self.travel * speed, lane), dt)
         parked = False
       wheeled.drive_targets(d, self.ids, self.geom, steer, w)
       self.step()
       if remaining is not None:
-        remaining -= self.travel * d.qvel[0] * dt
+        remaining -= self.travel * lane.along(d.qvel[:2]) * dt
       t += dt
       if trunk_tilt(d, self.ids.trunk) > MAX_TILT:
         raise TripFailure(f"tipped over on wheels in {self.rec.phase}")
@@ -923,7 +1022,7 @@ class Trip:
   to_wheel), `Climber` (climb), `Settler` (settle); `Guard` applies the
   supervisor's rules. Tests run some of them:
   `reset()` puts the robot on its wheels at the start; `place_walking(x)`
-  stands it in the walking stance at plan position x instead.
+  stands it in the walking stance at x along a lane instead.
   """
 
   def __init__(self, cfg: TripConfig, policy: Policy | None = None,
@@ -954,7 +1053,9 @@ class Trip:
     self.riser = cfg.spec.riser
     self.course = Course.plan(
         cfg, self.env, self.goal_index,
-        wheeled.walk_shift(self.geom, self.env.stance))
+        wheeled.walk_shift(self.geom, self.env.stance),
+        float(np.max(np.abs(wheeled.contact_points(self.geom,
+                                                   np.zeros(4))[:, 0]))))
     self.wheels = Wheels(self.model, self.data, self.ids, self.geom,
                          self.rec, self.step, self.course.travel)
     self.events = {}
@@ -982,8 +1083,9 @@ class Trip:
     suspension.set_leveling(self.model, self.data, self.ids, self._sprung,
                             fb.horizontal_axes, self._chair_acc)
 
-  def floor_z(self, x: float) -> float:
-    return float(self.env.arena.built.surface_height(x, 0.0, self.riser))
+  def floor_z(self, xy) -> float:
+    """The stair surface's height (m) under plan point `xy`."""
+    return float(self.env.arena.built.surface_height(*xy, self.riser))
 
   def ride_pose(self):
     return wheeled.chair_pose("ride", self.descent)
@@ -992,8 +1094,10 @@ class Trip:
     """The robot's centre of mass ahead of the trunk origin (m)."""
     return wheeled.com_x(self.model, self.data, self.ids.trunk)
 
-  def trunk_x(self) -> float:
-    return float(self.data.xpos[self.ids.trunk][0])
+  def trunk_x(self, lane: Lane | None = None) -> float:
+    """The trunk's position (m) along `lane` (default: the approach)."""
+    lane = self.course.approach if lane is None else lane
+    return lane.along(self.data.xpos[self.ids.trunk])
 
   def _set_scene(self):
     m, d = self.model, self.data
@@ -1017,24 +1121,31 @@ class Trip:
     m, d = self.model, self.data
     noise = np.random.default_rng(self.cfg.seed).uniform(-1.0, 1.0, 3)
     dx, dy, dyaw = noise * np.asarray(self.cfg.start_noise)
-    x = self.course.start_x + dx
-    wheeled.place_on_wheels(m, d, self.ids, self.geom, (x, dy),
-                            math.radians(dyaw), self.floor_z(x),
-                            self.descent)
+    lane = self.course.approach
+    on_lane = lane.point(self.course.start_x + dx)
+    xy = np.asarray(on_lane) + dy * lane.normal
+    wheeled.place_on_wheels(m, d, self.ids, self.geom, xy,
+                            lane.heading + math.radians(dyaw),
+                            self.floor_z(on_lane), self.descent)
     self._set_scene()
     mujoco.mj_forward(m, d)
     self._settle_unrecorded(START_SETTLE_S, self.wheels.brake())
 
-  def place_walking(self, x: float, settle_s: float = START_SETTLE_S):
-    """In the env's walking stance at plan position `x`, at rest."""
+  def place_walking(self, x: float, settle_s: float = START_SETTLE_S,
+                    lane: Lane | None = None):
+    """In the env's walking stance at `x` along `lane` (default: the
+    approach), facing its heading, at rest."""
     m, d = self.model, self.data
+    lane = self.course.approach if lane is None else lane
+    xy = lane.point(x)
     self._walk_feet = None
     mujoco.mj_resetData(m, d)
     d.qpos[:] = np.asarray(self.env.start_qpos(
         jax.random.PRNGKey(0), self.env.arena.fixed(self.riser)))
-    d.qpos[0], d.qpos[1] = x, 0.0
-    d.qpos[2] = self.floor_z(x) + self.env.stand_height
-    d.qpos[3:7] = (1.0, 0.0, 0.0, 0.0)
+    d.qpos[0], d.qpos[1] = xy
+    d.qpos[2] = self.floor_z(xy) + self.env.stand_height
+    d.qpos[3:7] = (math.cos(lane.heading / 2), 0.0, 0.0,
+                   math.sin(lane.heading / 2))
     d.ctrl[:] = 0.0
     wheeled.set_legs(d, self.ids, wheeled.walk_leg_angles(self.env.stance))
     wheeled.set_chair(d, self.ids, self.ride_pose())
@@ -1048,7 +1159,8 @@ class Trip:
     """drive: cruise, find the stairs, stop short of them."""
     self.rec.begin("drive")
     self.wheels.drive(StairFinder(self.model, self.data, self.ids,
-                                  self.course, self.events))
+                                  self.course, self.events),
+                      self.course.approach)
     self.events["stop_x"] = self.trunk_x()
     self.events["stop_target_x"] = self.course.stop_target_x()
 
@@ -1091,7 +1203,7 @@ class Trip:
       self._trunk_vel = np.asarray(climber.info["trunk_vel"], float)
       self._chair_acc = np.asarray(climber.info["chair_acc_low"], float)
     self.events["climb_steps"] = int(climber.info["step"])
-    self.events["climb_end_x"] = self.trunk_x()
+    self.events["climb_end_x"] = self.trunk_x(self.course.departure)
     if not bool(out["success"]):
       why = "fell" if bool(out["fell"]) else "timed out"
       raise TripFailure(f"the climb {why}")
@@ -1121,14 +1233,15 @@ class Trip:
   def drive_to_goal(self):
     """drive_goal: on wheels to the trip goal."""
     self.rec.begin("drive_goal")
-    self.wheels.drive(lambda: self.course.to_goal(self.trunk_x()))
+    lane = self.course.departure
+    self.wheels.drive(lambda: self.course.to_goal(self.trunk_x(lane)), lane)
 
   # -- the whole trip -------------------------------------------------------
 
   def goal_offset(self) -> np.ndarray:
-    """(2,) |trunk - trip goal| in the plane (m)."""
-    pos = self.data.xpos[self.ids.trunk]
-    return np.abs(pos[:2] - np.array([self.course.goal_x, 0.0]))
+    """(2,) |trunk - trip goal| (m) along and across the departure lane."""
+    pos, lane = self.data.xpos[self.ids.trunk], self.course.departure
+    return np.abs([lane.along(pos) - self.course.goal_x, lane.across(pos)])
 
   def run(self) -> dict:
     """All phases from the start; returns the report."""
@@ -1152,7 +1265,7 @@ class Trip:
         "success": reached,
         "failure": reason,
         "time_s": self.rec.time,
-        "goal_xy": [self.course.goal_x, 0.0],
+        "goal_xy": list(self.course.departure.point(self.course.goal_x)),
         "final_xy": self.data.xpos[self.ids.trunk][:2].tolist(),
         "phases_run": list(self.rec.samples),
         "phases": self.rec.report(),
@@ -1242,8 +1355,9 @@ def main(argv=None):
   p.add_argument("--mass", type=float, default=57.0,
                  help="passenger (kg), in (0, 200] (default: 57)")
   p.add_argument("--stairs", default="straight", metavar="NAME",
-                 help="a named straight flight: straight (the paper's),"
-                 " steep_18, steep_20, narrow or domestic (default:"
+                 help="a named staircase (quadchair.stairs.SCENES):"
+                 " straight (the paper's), steep_18, steep_20, narrow,"
+                 " domestic, l_shaped, spiral_12 or spiral (default:"
                  " straight)")
   p.add_argument("--riser", type=float, default=None,
                  help="riser (m) (default: the staircase's, 0.12 for"

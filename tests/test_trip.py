@@ -18,6 +18,7 @@ import pytest
 from conftest import export_zero_policy
 from quadchair import comfort
 from quadchair import config as config_lib
+from quadchair import stairs
 from quadchair import suspension
 from quadchair import trip
 from quadchair import wheeled
@@ -212,8 +213,142 @@ def test_a_named_straight_flight_keeps_the_trips_corridors():
   assert steep.floor_length == trip.trip_spec().floor_length
   assert trip.named_trip_spec("straight") == trip.trip_spec()
   assert trip.named_trip_spec("narrow", riser=0.1).width == 1.2
-  with pytest.raises(trip.TripError, match="straight flights only"):
-    trip.named_trip_spec("l_shaped")
+  assert trip.named_trip_spec("l_shaped").landing_length == 8.0
+  with pytest.raises(trip.TripError, match="use --stairs straight --riser 0"):
+    trip.named_trip_spec("flat")
+  with pytest.raises(stairs.StairError, match="unknown scene 'atrium'"):
+    trip.named_trip_spec("atrium")
+
+
+def test_the_straight_course_is_the_x_axis():
+  """Both lanes of the paper's staircase are the x axis, so the straight
+  trip's plan (and its reports) keep their numbers bit for bit."""
+  t = trip.Trip(trip.TripConfig(fps=0))
+  c, spec = t.course, t.cfg.spec
+  t.close()
+  assert c.approach == c.departure == trip.Lane(0.0, 0.0)
+  x_land = (spec.num_steps - 1) * spec.tread
+  assert (c.start_x, c.stair_x, c.walk_start_x) == (-7.0, 0.0, -2.0)
+  assert c.goal_x == x_land + spec.landing_length - 1.0
+  assert c.departure.point(c.goal_x) == (c.goal_x, 0.0)
+
+
+# ---------------------------------------------------------------------------
+# Turning staircases: the plan and the stair finder (no policy)
+# ---------------------------------------------------------------------------
+
+TURNING = [(name, task) for name in ("l_shaped", "spiral_12")
+           for task in TASKS]
+
+
+@pytest.fixture(scope="module", params=TURNING, ids="-".join)
+def turning(request):
+  name, task = request.param
+  t = trip.Trip(trip.TripConfig(task=task, spec=trip.named_trip_spec(name),
+                                fps=0))
+  yield t
+  t.close()
+
+
+def _height(t, lane, x):
+  return float(t.env.arena.built.surface_height(*lane.point(x), t.riser))
+
+
+def _tangent(xy) -> float:
+  """Heading (rad) of the counter-clockwise tangent at plan point `xy`."""
+  return math.atan2(xy[1], xy[0]) + math.pi / 2
+
+
+def test_turning_lanes_face_up_the_flight_they_meet(turning):
+  c, spec = turning.course, turning.cfg.spec
+  up = c.approach if c.travel > 0 else c.departure  # the bottom lane
+  top = c.departure if c.travel > 0 else c.approach
+  if spec.kind == "l_shaped":
+    assert (up.heading, top.heading) == (0.0, math.pi / 2)
+    assert top.across((2.2, 0.0)) == pytest.approx(0.0)  # second flight
+  else:  # tangents of the walking circle at the starts
+    for lane in (up, top):
+      pose = lane.point(c.walk_start_x if lane is c.approach
+                        else c.climb_goal_x)
+      assert math.hypot(*pose) == pytest.approx(1.2)
+      assert math.remainder(lane.heading - _tangent(pose),
+                            2 * math.pi) == pytest.approx(0.0)
+
+
+def test_turning_approach_ends_at_the_stairs_start(turning):
+  """Just before the stairs' start (along the travel) the floor or landing
+  is level with the start; just past it the first riser rises (ascent) or
+  the top edge drops (descent). The drive runs toward the stairs to the
+  stop, from which the walking transition ends at the policy's start."""
+  t, c = turning, turning.course
+  lane, eps = c.approach, 0.01
+  before = _height(t, lane, c.stair_x - c.travel * eps)
+  after = _height(t, lane, c.stair_x + c.travel * eps)
+  start = _height(t, lane, c.start_x)
+  assert before == pytest.approx(start)
+  assert after - before == pytest.approx(c.travel * t.riser)
+  path = [c.travel * x for x in (c.start_x, c.stop_target_x(), c.stair_x)]
+  assert path == sorted(path)
+  end = stairs.lanes(t.env.arena.built)[
+      "bottom" if c.travel > 0 else "top"].end
+  back = c.travel * (c.start_x - lane.along(end))  # m from the floor's end
+  if t.cfg.spec.kind == "spiral":  # no room to drive: start at the stop
+    assert c.start_x == c.stop_target_x() and back < t.cfg.margin
+  else:
+    assert back == pytest.approx(t.cfg.margin)
+  shift = wheeled.walk_shift(t.geom, t.env.stance)
+  reach = np.abs(wheeled.contact_points(t.geom, np.zeros(4))[:, 0]).max()
+  if t.cfg.spec.kind == "spiral" and c.travel < 0:  # too near the edge:
+    assert c.stop_standoff == reach + trip.WHEEL_CLEARANCE  # stop short
+  else:
+    assert c.walk_start_x - c.stop_target_x() == pytest.approx(shift)
+    assert c.stop_standoff > reach + trip.WHEEL_CLEARANCE
+  walk = t.env.arena.built.start(t.cfg.task)
+  assert lane.point(c.walk_start_x) == pytest.approx((walk.x, walk.y))
+  assert c.approach.heading == walk.yaw
+
+
+def test_turning_departure_goal_lies_on_the_floor_or_landing(turning):
+  t, c, spec = turning, turning.course, turning.cfg.spec
+  lane = c.departure
+  top = (spec.num_steps + (spec.kind == "spiral")) * t.riser
+  level = top if c.travel > 0 else 0.0
+  half = t.env.arena.goal_halves[t.goal_index][0]  # the env's goal region
+  for dx in (-half, 0.0, half):  # along the lane: level
+    assert _height(t, lane, c.goal_x + dx) == pytest.approx(level)
+  climb_goal = t.env.arena.goal_center(t.goal_index)
+  assert lane.across(climb_goal) == pytest.approx(0.0, abs=1e-9)
+  lanes = stairs.lanes(t.env.arena.built)
+  end = lanes["top" if c.travel > 0 else "bottom"].end
+  room = c.travel * (lane.along(end) - c.climb_goal_x)  # m past the goal
+  ahead = c.travel * (c.goal_x - c.climb_goal_x)
+  if spec.kind == "l_shaped":  # 8 m of floor or landing: drive on 5 m,
+    assert ahead == pytest.approx(5.0)  # stopping the margin short of
+    assert room - ahead == pytest.approx(t.cfg.margin)  # the end wall
+  else:  # the spiral's ends lie within the margin: stop in the goal
+    assert 0.5 < room < t.cfg.margin
+    assert ahead == 0.0
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_stair_finder_sees_the_l_shaped_flights_on_its_approach(task):
+  """On wheels 2.5 m before the stairs' start along the approach (ascent:
+  the first riser ahead along x; descent: the second flight's top edge
+  behind along -y), the LiDAR finds it within a few cm."""
+  t = trip.Trip(trip.TripConfig(task=task, spec=trip.named_trip_spec(
+      "l_shaped"), fps=0))
+  c = t.course
+  x = c.stair_x - c.travel * 2.5
+  wheeled.place_on_wheels(t.model, t.data, t.ids, t.geom,
+                          c.approach.point(x), c.approach.heading,
+                          t.floor_z(c.approach.point(x)), t.descent)
+  events = {}
+  remaining = trip.StairFinder(t.model, t.data, t.ids, c, events)()
+  t.close()
+  assert events["stop_source"] == "lidar"
+  assert events["lidar_first_seen_true_m"] == pytest.approx(2.5, abs=0.01)
+  assert -0.15 <= events["lidar_first_seen_m"] - 2.5 <= 0.01
+  assert remaining == events["lidar_first_seen_m"] - c.stop_standoff
 
 
 def test_bad_start_noise_is_refused():
@@ -369,7 +504,9 @@ def test_cli_descent_runs_every_phase_backwards(cli_descent):
          "--set 'chair.suspension.fore_aft': give KEY=VALUE"),
         (["--set", "chair.suspension.fore_aft=1"],
          "unknown config key 'env.chair.suspension.fore_aft'"),
-        (["--stairs", "spiral"], "the trip drives straight flights only"),
+        (["--stairs", "flat"], "a flat floor has no stairs to find"),
+        (["--stairs", "l_shaped", "--riser", "0.4", "--no-video"],
+         "above the legs' reach"),
         (["--stairs", "atrium"], "unknown scene 'atrium'"),
         (["--stairs", "steep_20", "--riser", "0.4", "--no-video"],
          "above the legs' reach"),

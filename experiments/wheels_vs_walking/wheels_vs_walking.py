@@ -143,7 +143,7 @@ def walking(mass: float) -> tuple[dict, dict]:
   per_decision = int(round(t.env.config.ctrl_dt / dt))
   yaw = []
   for k in range(int(round(WALK_MAX_S / t.env.config.ctrl_dt))):
-    _, out = climber.step(t.rec, zero)
+    _, out, _ = climber.step(t.rec, zero)
     now = (k + 1) * per_decision * dt
     rot = t.data.xmat[t.ids.trunk].reshape(3, 3)
     yaw.append(math.atan2(rot[1, 0], rot[0, 0]))
