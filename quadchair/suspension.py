@@ -45,7 +45,9 @@ robot's speed changes. The trot's surge (3-4 Hz) passes little through a
 most) pass, and at 0.5 Hz they run the seat into its stops. The lateral
 spring makes the seat's sway worse (the seat rolls with the chair whatever
 slides under it). The presets: fore-aft 1 Hz, +-12 cm, no lateral, no
-follow.
+follow. `fore_aft_rest` moves where the fore-aft spring rests on its slide
+(the stops stay): set back, it keeps the passenger's feet off a steep
+flight's nosings (experiments/steep_clearance/README.md); 0: the centre.
 
 Earlier prototypes with a stiff servo tracking a low-passed height
 (experiments/seat_lift/seat_lift_prototype_{1,2}.patch) fought the chair
@@ -91,6 +93,10 @@ def default_config() -> ml_collections.ConfigDict:
   c.lateral_hz = 0.0
   c.horizontal_damping_ratio = 0.6  # of critical, both
   c.horizontal_stroke = 0.08  # m, either way from centre, both
+  # m, where the fore-aft spring rests on its slide (negative: back
+  # towards the trunk's middle); 0: the slide's centre
+  # (experiments/steep_clearance/README.md)
+  c.fore_aft_rest = 0.0
   # Hz; > 0: the horizontal slides' actuators also carry the chair's own
   # acceleration low-passed at this frequency, so the seat follows the
   # robot's speed changes and only the faster shaking is filtered;
@@ -114,6 +120,12 @@ def check(c) -> None:
   if not float(c.skyhook_hp_hz) > 0:
     raise ValueError(f"chair.suspension.skyhook_hp_hz={c.skyhook_hp_hz}:"
                      " use a value > 0")
+  if c.fore_aft_rest and not (
+      c.fore_aft_hz > 0 and abs(c.fore_aft_rest) < c.horizontal_stroke):
+    raise ValueError(
+        f"chair.suspension.fore_aft_rest={c.fore_aft_rest} m: needs"
+        " fore_aft_hz > 0 and must lie within +-horizontal_stroke"
+        f" ({c.horizontal_stroke} m)")
 
 
 def spring(c, sprung_mass: float, axis: str = "z") -> tuple[float, float]:
@@ -147,7 +159,8 @@ def add_to_spec(spec: mujoco.MjSpec, c) -> None:
   `fore_aft_hz` / `lateral_hz` > 0 first the fore-aft / lateral slide
   (HORIZONTAL, along the chair-yaw frame's x / y: the seat's own fore-aft
   and lateral, whichever way the yaw turns it), passive springs centred at
-  0 with a force actuator each for `horizontal_force`."""
+  0 (the fore-aft one at `fore_aft_rest`, where the keyframes put it)
+  with a force actuator each for `horizontal_force`."""
   tilt = spec.joint(TILT_JOINT)
   saved = {f: getattr(tilt, f) for f in _JOINT_FIELDS}
   saved = {f: np.array(v) if isinstance(v, np.ndarray) else v
@@ -170,7 +183,8 @@ def add_to_spec(spec: mujoco.MjSpec, c) -> None:
         axis=[1.0, 0.0, 0.0] if axis == "x" else [0.0, 1.0, 0.0],
         range=[-c.horizontal_stroke, c.horizontal_stroke],
         limited=mujoco.mjtLimited.mjLIMITED_TRUE,
-        stiffness=[h_stiffness, 0.0, 0.0], damping=[h_damping, 0.0, 0.0])
+        stiffness=[h_stiffness, 0.0, 0.0], damping=[h_damping, 0.0, 0.0],
+        springref=c.fore_aft_rest if axis == "x" else 0.0)
   down, up = travel(c)
   body.add_joint(
       name=JOINT, type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0.0, 0.0, 1.0],
@@ -192,7 +206,9 @@ def add_to_spec(spec: mujoco.MjSpec, c) -> None:
     act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
     act.ctrlrange = [-c.force_max, c.force_max]
   for key, qpos, ctrl in keys:
-    key.qpos = np.insert(qpos, qpos_adr, [0.0] * (1 + len(horizontal)))
+    rest = [c.fore_aft_rest if n == HORIZONTAL[0] else 0.0
+            for n in horizontal]
+    key.qpos = np.insert(qpos, qpos_adr, [*rest, 0.0])
     if len(ctrl):
       key.ctrl = np.append(ctrl, [0.0] * (1 + len(horizontal)))
 

@@ -309,13 +309,11 @@ def test_feedback_reads_the_slides_axes_as_mujoco_does(
   np.testing.assert_array_equal(fb.trunk_vel, d.qvel[:3])
 
 
-@pytest.mark.parametrize("compensated", [True, False])
-def test_compensated_the_seat_stays_centred_on_a_tilted_chair(
-    horizontal_model, compensated):
-  """The trunk held pitched 12 deg and rolled 8 deg: gravity's pull along
-  the slides, cancelled, leaves the seat at their centres; uncancelled it
-  sags the seat by m g sin(tilt) / k (into the stops at 0.5 Hz)."""
-  m = copy.deepcopy(horizontal_model)
+def _settled(model, compensated=True):
+  """The trunk held 0.3 m up, pitched 12 deg and rolled 8 deg, for 5 s:
+  the data, the seat levelled and, where `compensated`, gravity's pull
+  along its horizontal slides cancelled."""
+  m = copy.deepcopy(model)
   # The trunk held still in the air: a huge armature on its free joint
   # (no free fall within a step, which would unload the seat).
   m.dof_armature[:6] = 1e9
@@ -332,12 +330,51 @@ def test_compensated_the_seat_stays_centred_on_a_tilted_chair(
                             fb.horizontal_axes if compensated
                             else np.zeros((3, 2)))
     mujoco.mj_step(m, d)
+  return d
+
+
+@pytest.mark.parametrize("compensated", [True, False])
+def test_compensated_the_seat_stays_centred_on_a_tilted_chair(
+    horizontal_model, compensated):
+  """Gravity's pull along the slides, cancelled, leaves the seat at their
+  centres; uncancelled it sags the seat by m g sin(tilt) / k (into the
+  stops at 0.5 Hz)."""
+  m = horizontal_model
+  d = _settled(m, compensated)
   slides = [abs(d.qpos[m.joint(n).qposadr[0]]) for n in suspension.HORIZONTAL]
   assert abs(d.qpos[m.joint(suspension.JOINT).qposadr[0]]) < 0.01  # levelled
   if compensated:
     assert max(slides) < 0.005  # m
   else:
     assert min(slides) > 0.03  # m
+
+
+@pytest.mark.parametrize("rest", [0.0, -0.05])
+def test_the_fore_aft_spring_rests_where_it_is_set(horizontal_config, rest):
+  """`fore_aft_rest` moves the fore-aft spring's rest place and the
+  keyframe's seat with it, the stops staying; compensated on a tilted
+  chair the seat settles there, the lateral slide at its centre."""
+  c = horizontal_config.copy_and_resolve_references()
+  c.suspension.fore_aft_rest = rest
+  chair.check(c)
+  m, _ = scene.load("stairs", "ascent", sensors="toe",
+                    suspension=c.suspension)
+  x, y = (m.joint(n) for n in suspension.HORIZONTAL)
+  assert m.jnt_range[x.id] == pytest.approx([-0.08, 0.08])
+  assert m.key_qpos[0, x.qposadr[0]] == pytest.approx(rest)
+  d = _settled(m)
+  assert d.qpos[x.qposadr[0]] == pytest.approx(rest, abs=0.005)  # m
+  assert abs(d.qpos[y.qposadr[0]]) < 0.005  # m
+
+
+@pytest.mark.parametrize("rest, fore_aft_hz", [(-0.08, 0.5), (0.1, 0.5),
+                                               (-0.05, 0.0)])
+def test_the_fore_aft_rest_needs_its_slide_and_room(rest, fore_aft_hz):
+  c = chair.default_config()
+  c.suspension.fore_aft_hz = fore_aft_hz
+  c.suspension.fore_aft_rest = rest
+  with pytest.raises(ValueError, match="chair.suspension.fore_aft_rest"):
+    chair.check(c)
 
 
 def test_the_env_compensates_the_horizontal_slides():
