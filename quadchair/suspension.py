@@ -48,6 +48,8 @@ slides under it). The presets: fore-aft 1 Hz, +-12 cm, no lateral, no
 follow. `fore_aft_rest` moves where the fore-aft spring rests on its slide
 (the stops stay): set back, it keeps the passenger's feet off a steep
 flight's nosings (experiments/steep_clearance/README.md); 0: the centre.
+`rest_raise` likewise rests the vertical spring above mid stroke, so the
+seat rides higher (the levelling force is the same: the weight).
 
 Earlier prototypes with a stiff servo tracking a low-passed height
 (experiments/seat_lift/seat_lift_prototype_{1,2}.patch) fought the chair
@@ -85,6 +87,10 @@ def default_config() -> ml_collections.ConfigDict:
   # by `stroke` only, so a longer rebound costs no seat height.
   c.rebound_stroke = 0.0
   c.force_max = 2000.0  # N, the levelling actuator's range (0 .. max)
+  # m, where the vertical spring rests above mid stroke: the seat rides
+  # that much higher, its stops where they were; 0: mid stroke
+  # (experiments/steep_clearance/README.md)
+  c.rest_raise = 0.0
   c.skyhook = 0.0  # N s/m on the seat's world vertical velocity; 0: passive
   c.skyhook_hp_hz = 0.3  # Hz, high-pass on that velocity
   # Hz; > 0 also puts the seat on a passive fore-aft (lateral) spring, a
@@ -120,6 +126,10 @@ def check(c) -> None:
   if not float(c.skyhook_hp_hz) > 0:
     raise ValueError(f"chair.suspension.skyhook_hp_hz={c.skyhook_hp_hz}:"
                      " use a value > 0")
+  if not 0.0 <= c.rest_raise < travel(c)[1]:
+    raise ValueError(
+        f"chair.suspension.rest_raise={c.rest_raise} m: must lie in"
+        f" [0, {travel(c)[1]}) (the slide's travel up from mid stroke)")
   if c.fore_aft_rest and not (
       c.fore_aft_hz > 0 and abs(c.fore_aft_rest) < c.horizontal_stroke):
     raise ValueError(
@@ -155,12 +165,13 @@ def horizontal_slides(c) -> tuple[str, ...]:
 
 def add_to_spec(spec: mujoco.MjSpec, c) -> None:
   """Adds the slide, its spring and its levelling actuator to a scene spec
-  (keyframes kept: the seat at mid stroke, no levelling force); with
-  `fore_aft_hz` / `lateral_hz` > 0 first the fore-aft / lateral slide
-  (HORIZONTAL, along the chair-yaw frame's x / y: the seat's own fore-aft
-  and lateral, whichever way the yaw turns it), passive springs centred at
-  0 (the fore-aft one at `fore_aft_rest`, where the keyframes put it)
-  with a force actuator each for `horizontal_force`."""
+  (keyframes kept: the seat at mid stroke, or `rest_raise` above it, no
+  levelling force); with `fore_aft_hz` / `lateral_hz` > 0 first the
+  fore-aft / lateral slide (HORIZONTAL, along the chair-yaw frame's x / y:
+  the seat's own fore-aft and lateral, whichever way the yaw turns it),
+  passive springs centred at 0 (the fore-aft one at `fore_aft_rest`, where
+  the keyframes put it) with a force actuator each for
+  `horizontal_force`."""
   tilt = spec.joint(TILT_JOINT)
   saved = {f: getattr(tilt, f) for f in _JOINT_FIELDS}
   saved = {f: np.array(v) if isinstance(v, np.ndarray) else v
@@ -190,7 +201,8 @@ def add_to_spec(spec: mujoco.MjSpec, c) -> None:
       name=JOINT, type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0.0, 0.0, 1.0],
       range=[-down, up],
       limited=mujoco.mjtLimited.mjLIMITED_TRUE,
-      stiffness=[stiffness, 0.0, 0.0], damping=[damping, 0.0, 0.0])
+      stiffness=[stiffness, 0.0, 0.0], damping=[damping, 0.0, 0.0],
+      springref=c.rest_raise)
   remade = body.add_joint(name=TILT_JOINT)
   for f, v in saved.items():
     setattr(remade, f, v)
@@ -208,7 +220,7 @@ def add_to_spec(spec: mujoco.MjSpec, c) -> None:
   for key, qpos, ctrl in keys:
     rest = [c.fore_aft_rest if n == HORIZONTAL[0] else 0.0
             for n in horizontal]
-    key.qpos = np.insert(qpos, qpos_adr, [*rest, 0.0])
+    key.qpos = np.insert(qpos, qpos_adr, [*rest, c.rest_raise])
     if len(ctrl):
       key.ctrl = np.append(ctrl, [0.0] * (1 + len(horizontal)))
 

@@ -349,31 +349,40 @@ def test_compensated_the_seat_stays_centred_on_a_tilted_chair(
     assert min(slides) > 0.03  # m
 
 
-@pytest.mark.parametrize("rest", [0.0, -0.05])
-def test_the_fore_aft_spring_rests_where_it_is_set(horizontal_config, rest):
-  """`fore_aft_rest` moves the fore-aft spring's rest place and the
-  keyframe's seat with it, the stops staying; compensated on a tilted
-  chair the seat settles there, the lateral slide at its centre."""
+@pytest.mark.parametrize("fore_aft, raised", [(0.0, 0.0), (-0.05, 0.0),
+                                              (0.0, 0.06)])
+def test_the_springs_rest_where_they_are_set(horizontal_config, fore_aft,
+                                              raised):
+  """`fore_aft_rest` and `rest_raise` move the fore-aft and vertical
+  springs' rest places and the keyframe's seat with them, the stops
+  staying; levelled and compensated on a tilted chair the seat settles
+  there, the lateral slide at its centre."""
   c = horizontal_config.copy_and_resolve_references()
-  c.suspension.fore_aft_rest = rest
+  c.suspension.fore_aft_rest = fore_aft
+  c.suspension.rest_raise = raised
   chair.check(c)
   m, _ = scene.load("stairs", "ascent", sensors="toe",
                     suspension=c.suspension)
-  x, y = (m.joint(n) for n in suspension.HORIZONTAL)
+  x, y, z = (m.joint(n) for n in (*suspension.HORIZONTAL, suspension.JOINT))
   assert m.jnt_range[x.id] == pytest.approx([-0.08, 0.08])
-  assert m.key_qpos[0, x.qposadr[0]] == pytest.approx(rest)
+  assert m.jnt_range[z.id] == pytest.approx([-0.1, 0.1])
+  assert m.key_qpos[0, x.qposadr[0]] == pytest.approx(fore_aft)
+  assert m.key_qpos[0, z.qposadr[0]] == pytest.approx(raised)
   d = _settled(m)
-  assert d.qpos[x.qposadr[0]] == pytest.approx(rest, abs=0.005)  # m
+  assert d.qpos[x.qposadr[0]] == pytest.approx(fore_aft, abs=0.005)  # m
+  assert d.qpos[z.qposadr[0]] == pytest.approx(raised, abs=0.01)  # m
   assert abs(d.qpos[y.qposadr[0]]) < 0.005  # m
 
 
-@pytest.mark.parametrize("rest, fore_aft_hz", [(-0.08, 0.5), (0.1, 0.5),
-                                               (-0.05, 0.0)])
-def test_the_fore_aft_rest_needs_its_slide_and_room(rest, fore_aft_hz):
+@pytest.mark.parametrize("key, value, fore_aft_hz", [
+    ("fore_aft_rest", -0.08, 0.5), ("fore_aft_rest", 0.1, 0.5),
+    ("fore_aft_rest", -0.05, 0.0), ("rest_raise", -0.01, 0.0),
+    ("rest_raise", 0.1, 0.0)])
+def test_a_rest_place_needs_its_slide_and_room(key, value, fore_aft_hz):
   c = chair.default_config()
   c.suspension.fore_aft_hz = fore_aft_hz
-  c.suspension.fore_aft_rest = rest
-  with pytest.raises(ValueError, match="chair.suspension.fore_aft_rest"):
+  c.suspension[key] = value
+  with pytest.raises(ValueError, match=f"chair.suspension.{key}"):
     chair.check(c)
 
 
