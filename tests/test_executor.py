@@ -18,6 +18,7 @@ from conftest import load_experiment
 from conftest import strict_json
 from quadchair import evaluate
 from quadchair import executor
+from quadchair import trip
 
 # Flat, one second each: the zero policy's cheapest episodes.
 SHORT = evaluate.Scenario("ascent", riser=0.0,
@@ -269,7 +270,8 @@ def test_trips_keep_what_comes_back_and_name_the_lost(zero_policy, tmp_path):
   args = argparse.Namespace(
       policies=tmp_path / "policies", out=tmp_path / "out", trips=3,
       riser=0.12, start_noise=(0.3, 0.1, 5.0), settle_s=2.0,
-      videos=tmp_path / "figures")
+      videos=tmp_path / "figures", stairs=trips.STRAIGHT,
+      spec=trip.named_trip_spec(trips.STRAIGHT, 0.12))
   ex = _Canned(lost={1})
   reports, lost = trips.run_task("ascent", args, ex)
   assert [r["seed"] for r in reports] == [0, 2] and lost == [1]
@@ -283,6 +285,7 @@ def test_trips_keep_what_comes_back_and_name_the_lost(zero_policy, tmp_path):
   assert again.asked == [1] and not lost  # only the lost trip runs again
   assert [r["seed"] for r in resumed] == [0, 1, 2]
   assert resumed[0] == reports[0] and resumed[2] == reports[1]
-  args.riser = 0.10  # another riser: every trip again
+  # Another riser: every trip again.
+  args.spec = trip.named_trip_spec(trips.STRAIGHT, 0.10)
   trips.run_task("ascent", args, again)
   assert again.asked == [1, 0, 1, 2]
