@@ -329,11 +329,13 @@ def init(c, rng) -> State:
   return State(level.astype(jp.int32), zero, zero)
 
 
-def advance(c, state: State, table: Table, done, success, rng) -> State:
-  """The state for the next episode where `done`: the ladder's move, or a
-  level drawn from the shared table."""
+def advance(c, state: State, table: Table, done, success, rng,
+            counted=True) -> State:
+  """The state for the next episode where `done`: the ladder's move (on the
+  outcomes `counted`: a staggered episode's cut is not one), or a level
+  drawn from the shared table."""
   if not c.enabled or c.mode != "frontier":
-    return update(c, state, done, success)
+    return update(c, state, done & counted, success)
   return state._replace(level=jp.where(done, draw(c, table, rng),
                                        state.level).astype(jp.int32))
 

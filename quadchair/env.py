@@ -344,11 +344,12 @@ class StairEnv:
     rng, key_reset = jax.random.split(info["rng"])
     cur = curriculum.State(info["level"], info["history"], info["count"])
     cur = curriculum.advance(c.curriculum, cur, info["cur_table"], done,
-                             success, jax.random.fold_in(key_reset, 1))
+                             success, jax.random.fold_in(key_reset, 1),
+                             counted=info["cut"] == 0)
     info = {**info, "rng": rng}
     r_data, r_info, r_readings = self._reset_state(
         key_reset, cur, active=done, lidar=False, table=info["cur_table"])
-    keep = {"truncation", "time_out"}
+    keep = {"truncation", "time_out", "cut"}
     select = lambda a, b: jp.where(done, a, b)
     data = jax.tree_util.tree_map(select, r_data, data)
     readings = jax.tree_util.tree_map(select, r_readings, readings)
@@ -374,10 +375,20 @@ class StairEnv:
     trainer calls it after each vmapped `step`)."""
     m = state.metrics
     level = jp.round(m["episode/level"]).astype(jp.int32)  # ended episodes'
+    counted = (state.done > 0) & (state.info["cut"] == 0)
     table = curriculum.share(self._config.curriculum, state.info["cur_table"],
-                             level, state.done > 0, m["episode/success"],
-                             axis_name)
+                             level, counted, m["episode/success"], axis_name)
     return state.replace(info={**state.info, "cur_table": table})
+
+  def stagger(self, state: State, rng: jax.Array) -> State:
+    """`state` (one env, just reset) with its episode's time limit drawn
+    uniformly from 1 decision to the full limit: the trainer staggers a
+    fresh population this way (legged_gym's `init_at_random_ep_len`), so
+    its envs do not all reach the same phase of their episodes together.
+    The time-out of such a shortened episode is flagged `cut` and left out
+    of the curriculum's table."""
+    limit = jax.random.randint(rng, (), 1, self._episode_steps + 1)
+    return state.replace(info={**state.info, "limit": limit})
 
   # ------------------------------------------------------------------
   # One decision, shared with the CPU evaluator (cpu_sim.Controller)
@@ -437,6 +448,8 @@ class StairEnv:
         **self.arena.episode_info(flight, goal_index),
         "rng": rng,
         "step": jp.zeros((), jp.int32),
+        # Decisions this episode may last (`stagger` shortens the first).
+        "limit": jp.asarray(self._episode_steps, jp.int32),
         "tg_step": jp.zeros((), jp.int32),
         "mass": jp.asarray(mass, jp.float32),
         "distance": jp.asarray(distance, jp.float32),

@@ -130,7 +130,7 @@ class Judge:
     diverged = ~jp.asarray(finite)
     fell = fell | out_of_bounds | diverged | fell_during
     success = arrival.arrived(c.arrival, held, in_goal, c.ctrl_dt) & ~fell
-    timeout = (info["step"] >= self._episode_steps) & ~success & ~fell
+    timeout = (info["step"] >= info["limit"]) & ~success & ~fell
     done = success | fell | timeout
 
     paper = rewards.paper_terms(
@@ -208,6 +208,10 @@ class Judge:
         "seat_max": jp.maximum(info["seat_max"], seat_abs),
         "truncation": out["timeout"].astype(jp.float32),
         "time_out": out["timeout"].astype(jp.float32),
+        # A time-out before the full limit: a staggered first episode
+        # (`StairEnv.stagger`), which the curriculum does not count.
+        "cut": (out["timeout"] & (info["limit"] < self._episode_steps)
+                ).astype(jp.float32),
     }
     return out, info
 
@@ -229,6 +233,7 @@ class Judge:
         "seat_max": jp.zeros(()),
         "truncation": jp.zeros(()),
         "time_out": jp.zeros(()),
+        "cut": jp.zeros(()),
     }
 
 

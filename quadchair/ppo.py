@@ -72,6 +72,10 @@ def default_config() -> ml_collections.ConfigDict:
   c.value_hidden_layer_sizes = (512, 256, 128)
   c.seed = 0
   c.max_devices = 0  # 0 = all local devices
+  # Each env's first episode ends at a time limit drawn from (0, full]
+  # (legged_gym's init_at_random_ep_len), so the population does not reach
+  # each phase of its episodes in step (experiments/scale/).
+  c.stagger_start = False
   return c
 
 
@@ -328,6 +332,10 @@ class Trainer:
                                     + np.shape(t)), table)
       reset_at = jax.pmap(jax.vmap(self.env.reset_at), devices=self.devices)
       env_state = reset_at(env_keys, levels, tables)
+    if self.config.stagger_start and hasattr(self.env, "stagger"):
+      stagger = jax.pmap(jax.vmap(self.env.stagger), devices=self.devices)
+      keys = jax.vmap(jax.vmap(lambda k: jax.random.fold_in(k, 1)))(env_keys)
+      env_state = stagger(env_state, keys)
     run = Run(
         train=self.replicate(train),
         env=self.shard(list(_split(env_state, n))),

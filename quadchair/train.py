@@ -53,7 +53,7 @@ CHAIR_RULE = ("env.chair.tilt_leveling", "env.chair.pitch_filter_tau",
 LAYOUT_KEYS = ("ppo.batch_size", "ppo.num_minibatches",
                "ppo.num_updates_per_batch", "ppo.learning_rate_schedule",
                "ppo.desired_kl", "ppo.min_learning_rate",
-               "ppo.max_learning_rate")
+               "ppo.max_learning_rate", "ppo.stagger_start")
 # What success means (env.arrival) may change too: a run started under
 # the paper's entry rule goes on under it, or switches to arrival. So may
 # the staircases drawn (env.mix, and the preset's name with it): a policy

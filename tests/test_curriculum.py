@@ -239,3 +239,18 @@ def test_the_top_level_draws_riser_and_mass_from_their_spreads():
       keys[0], (), minval=-0.02, maxval=0.0), 0.0)
   assert float(one.riser) == float(old)
   assert float(one.mass) == float(curriculum.params(plain, top).mass)
+
+
+def test_the_ladder_moves_only_on_counted_outcomes():
+  """A staggered episode's cut (`counted` False) neither promotes nor
+  fills the ladder's window; a counted success does."""
+  c = curriculum.default_config()
+  c.promote, c.window = 1, 4
+  s = curriculum.State(jp.int32(2), jp.int32(0), jp.int32(0))
+  key = jax.random.PRNGKey(0)
+  table = curriculum.empty_table(c)
+  yes = jp.bool_(True)
+  skipped = curriculum.advance(c, s, table, yes, yes, key, counted=False)
+  assert int(skipped.level) == 2 and int(skipped.count) == 0
+  moved = curriculum.advance(c, s, table, yes, yes, key, counted=True)
+  assert int(moved.level) == 3

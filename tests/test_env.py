@@ -398,3 +398,35 @@ def test_share_curriculum_pools_the_batch_into_every_env(env, fns):
   again = env.share_curriculum(shared.replace(done=0 * done))
   np.testing.assert_array_equal(again.info["cur_table"].episodes,
                                 table.episodes)
+
+
+def test_a_staggered_episode_ends_early_and_is_not_counted(env, fns, far,
+                                                           rollout):
+  """`stagger` draws each env's first time limit from (0, full]; the
+  time-out at such a limit is flagged `cut` and stays out of the level
+  table, while one at the full limit counts as the failure it is."""
+  first, _, _, _, _ = rollout
+  keys = jax.random.split(jax.random.PRNGKey(5), 64)
+  one = jax.tree_util.tree_map(lambda x: x[0], first)
+  limits = np.asarray(jax.vmap(lambda k: env.stagger(one, k).info["limit"])(
+      keys))
+  assert limits.min() >= 1 and limits.max() <= env.episode_steps
+  assert len(set(limits.tolist())) > 10  # spread, not one value
+  info, data = far
+  batch = lambda x: jp.broadcast_to(x, (B,) + jp.shape(x))
+  # Envs 0-1 at the last decision of a 3-decision (staggered) episode, 2-3
+  # at the last of a full one.
+  limit = jp.array([3, 3, env.episode_steps, env.episode_steps], jp.int32)
+  infos = jax.tree_util.tree_map(batch, info)
+  infos = {**infos, "limit": limit, "step": limit - 1}
+  state = first.replace(pipeline_state=jax.tree_util.tree_map(batch, data),
+                        info=infos)
+  out = fns["step"](state, jp.zeros((B, env.action_size)))
+  timed_out = np.asarray(out.info["time_out"]) > 0
+  assert np.all(timed_out)  # standing still 7 m away: no success, no fall
+  np.testing.assert_array_equal(np.asarray(out.info["cut"]), [1, 1, 0, 0])
+  # The reset episodes run to the full limit again.
+  assert np.all(np.asarray(out.info["limit"]) == env.episode_steps)
+  table = env.share_curriculum(out).info["cur_table"]
+  level = int(info["level"])
+  np.testing.assert_allclose(np.asarray(table.episodes[0])[level], 2.0)
