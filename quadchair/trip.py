@@ -260,6 +260,9 @@ def env_config(task: str, spec: stairs.StairSpec, base=None,
         f"the policy was trained for {c.task!r}, not {task!r}: run the trip"
         f" with --task {c.task}"
     )
+  # As the evaluator judges: a trunk, chair or passenger touch, or a leg on
+  # a wall, ends the climb (the walls are no MuJoCo contacts).
+  c.termination.touch = True
   c.stairs = ml_collections.ConfigDict(dict(vars(spec)))
   c.stairs.max_riser = max(c.stairs.max_riser,
                            curriculum.max_riser(c.curriculum)
@@ -1205,7 +1208,8 @@ class Trip:
     self.events["climb_steps"] = int(climber.info["step"])
     self.events["climb_end_x"] = self.trunk_x(self.course.departure)
     if not bool(out["success"]):
-      why = "fell" if bool(out["fell"]) else "timed out"
+      why = ("made a forbidden touch" if bool(out["touched"])
+             else "fell" if bool(out["fell"]) else "timed out")
       raise TripFailure(f"the climb {why}")
 
   def settle(self):

@@ -6,7 +6,8 @@ The phases that need no stair policy run for real on the trip scene with a
 (an exported zero policy) on a staircase of riser 0 and a 1.1 m climb goal,
 through the command line, so every phase and the report run end to end. The
 trip on the real staircase needs a trained stair policy (`python -m
-quadchair.trip --policy models/policies/ascent ...`); none climbs yet.
+quadchair.trip --policy models/policies/ascent ...`; experiments/trips.py
+runs the shipped policies over many seeds).
 """
 
 import json
@@ -532,3 +533,14 @@ def test_cli_does_not_call_its_own_errors_bad_input(zero_policy, tmp_path,
   with pytest.raises(ValueError, match="an internal error"):
     trip.main(["--task", "ascent", "--policy", str(zero_policy),
                "--out", str(tmp_path), "--no-video"])
+
+
+def test_the_climb_is_judged_as_the_evaluator_judges():
+  """A forbidden touch ends the trip's climb whatever training allowed: the
+  walls of a turning staircase are no MuJoCo contacts, so without it a
+  climb could walk through them."""
+  base = config_lib.load_preset("ascent").env
+  base.termination.touch = False  # as the shaped presets train
+  for name in ("straight", "spiral_12"):
+    c = trip.env_config("ascent", trip.named_trip_spec(name), base)
+    assert c.termination.touch
