@@ -61,6 +61,15 @@ def base_config(task: str = "ascent") -> ml_collections.ConfigDict:
   # iterations in a row. 0 = train to num_timesteps.
   c.train.stop_top_success = 0.0
   c.train.stop_iterations = 5
+  # Exams (quadchair/exam.py): every `exam_every_steps` env steps (0 = none)
+  # once the curriculum's frontier is at least `exam_from_frontier`, the
+  # mean-action policy plays `exam_episodes` episodes at full difficulty as
+  # the evaluator judges them; the run ends once an exam's success is at
+  # least `stop_exam_success` (0 = exams never end it).
+  c.train.exam_every_steps = 0
+  c.train.exam_episodes = 128
+  c.train.exam_from_frontier = 0
+  c.train.stop_exam_success = 0.0
   # The PPO layout a run uses instead of the preset's when it trains on a
   # CPU (C MuJoCo physics): a GPU preset's 8192 envs would not fit the
   # cores. 0 keeps the preset's value; a --config.ppo.* flag always wins.
@@ -202,3 +211,24 @@ def validate(c: ml_collections.ConfigDict, device_count: int) -> None:
         f"train.stop_top_success={c.train.stop_top_success} must lie in"
         f" [0, 1] (0 = off) and train.stop_iterations="
         f"{c.train.stop_iterations} be >= 1")
+  _check_exams(c.train, c.env.curriculum)
+
+
+def _check_exams(t, cur) -> None:
+  top = cur.distance_levels + cur.kick_levels - 1
+  if t.exam_every_steps and cur.enabled and t.exam_from_frontier > top:
+    raise ConfigError(
+        f"train.exam_from_frontier={t.exam_from_frontier} lies above the"
+        f" curriculum's top level ({top}): exams would never start")
+  if t.exam_every_steps < 0 or t.exam_episodes < 1:
+    raise ConfigError(
+        f"train.exam_every_steps={t.exam_every_steps} must be >= 0 (0 = no"
+        f" exams) and train.exam_episodes={t.exam_episodes} >= 1")
+  if not 0 <= t.stop_exam_success <= 1:
+    raise ConfigError(
+        f"train.stop_exam_success={t.stop_exam_success} must lie in [0, 1]"
+        " (0 = off)")
+  if t.stop_exam_success > 0 and t.exam_every_steps == 0:
+    raise ConfigError(
+        f"train.stop_exam_success={t.stop_exam_success} needs exams: set"
+        " train.exam_every_steps > 0")

@@ -242,6 +242,44 @@ class Learnt:
     return self.streak >= self.iterations
 
 
+class Exams:
+  """When the trainer sits an exam (quadchair/exam.py) and whether one
+  passed: every `train.exam_every_steps` env steps once the curriculum's
+  frontier reaches `train.exam_from_frontier` (at once when it does)."""
+
+  def __init__(self, cfg, trainer):
+    self.cfg, self.make_policy = cfg, trainer.make_policy
+    t = cfg.train
+    self.every, self.gate = t.exam_every_steps, t.exam_from_frontier
+    self.threshold = t.stop_exam_success
+    self.exam = None  # built for the first exam
+    self.last = None
+    self.passed = None  # the passing exam's success rate
+
+  def __call__(self, steps: int, metrics: dict, train) -> dict:
+    """The `exam/*` metrics of an exam due now ({} if none is)."""
+    from quadchair import exam  # pylint: disable=import-outside-toplevel
+    from quadchair import ppo  # pylint: disable=import-outside-toplevel
+
+    # Without a frontier (the ladder, no curriculum) exams start at once.
+    frontier = metrics.get("curriculum/frontier", math.inf)
+    if (not self.every or frontier < self.gate - 1e-3
+        or (self.last is not None and steps - self.last < self.every)):
+      return {}
+    if self.exam is None:
+      self.exam = exam.Exam(self.cfg, self.make_policy,
+                            self.cfg.train.exam_episodes)
+    self.last = steps
+    out = self.exam(ppo.policy_params(ppo.unreplicate(train)), seed=steps)
+    print(f"exam at {steps:,} env steps: success {out['exam/success']:.3f}"
+          f" over {self.exam.episodes} episodes at full difficulty (falls"
+          f" {out['exam/falls']:.3f}, touches {out['exam/touches']:.3f})",
+          flush=True)
+    if self.threshold and out["exam/success"] >= self.threshold:
+      self.passed = out["exam/success"]
+    return out
+
+
 def _num_levels(cfg) -> int:
   from quadchair import curriculum  # pylint: disable=import-outside-toplevel
 
@@ -553,6 +591,7 @@ def _train(trainer, run_state, cfg, workdir, save, t0, progress: bool,
   compile_s = None
   t_train = 0.0
   learnt = Learnt(cfg)
+  exams = Exams(cfg, trainer)
   learnt_at = None
   top = {}  # the last iteration's top-level share and success
   try:
@@ -589,10 +628,11 @@ def _train(trainer, run_state, cfg, workdir, save, t0, progress: bool,
       top = {k: metrics[k] for k in ("curriculum/top_share",
                                      "curriculum/top_success")
              if k in metrics}
-      if learnt(metrics):
+      metrics.update(exams(steps, metrics, run_state.train))
+      if learnt(metrics) or exams.passed is not None:
         learnt_at = steps
       if (metrics["iteration"] % cfg.train.log_every_iterations == 0
-          or learnt_at is not None):
+          or learnt_at is not None or "exam/success" in metrics):
         logger.write(steps, metrics)
       bar.update(per_iter)
       bar.set_postfix(
@@ -620,6 +660,7 @@ def _train(trainer, run_state, cfg, workdir, save, t0, progress: bool,
       "train_s": t_train,
       "stopped_early": stop.requested and steps < total,
       "learnt_at_env_steps": learnt_at,
+      "exam_success": exams.passed,
       "top_share": top.get("curriculum/top_share"),
       "top_success": top.get("curriculum/top_success"),
   }
@@ -643,7 +684,11 @@ def _finish(cfg, workdir: pathlib.Path, result: dict, t0: float):
   print(f"\ndone: {steps:,} env steps in {time.monotonic() - t0:.0f} s"
         f" (compile {result['compile_s'] or 0:.0f} s); checkpoint"
         f" {summary['checkpoint']}")
-  if result["learnt_at_env_steps"] is not None:
+  if result["exam_success"] is not None:
+    print(f"task learnt: exam success {result['exam_success']:.3f} >="
+          f" {cfg.train.stop_exam_success} over {cfg.train.exam_episodes}"
+          " episodes at full difficulty")
+  elif result["learnt_at_env_steps"] is not None:
     print(f"task learnt: top-level training success >="
           f" {cfg.train.stop_top_success} for {cfg.train.stop_iterations}"
           f" iterations (top share {result['top_share']:.2f}, success"

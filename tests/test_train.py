@@ -272,6 +272,27 @@ def test_frontier_run_logs_the_population_and_stops_once_learnt(cache_env,
   assert f"python -m quadchair.evaluate {work / 'policy'}" in proc.stdout
 
 
+@pytest.mark.slow
+def test_an_exam_ends_the_run_once_the_task_is_learnt(cache_env, tmp_path):
+  """With exams on, the trainer sits one after the first iteration, logs
+  it, and stops once its success holds the threshold: a goal under the
+  chair is learnt at once."""
+  work = tmp_path / "exam"
+  proc = train_tiny(cache_env, work,
+                    "--config.env.curriculum.distance_max=0.1",
+                    "--config.train.exam_every_steps=1",
+                    "--config.train.exam_episodes=2",
+                    "--config.train.stop_exam_success=0.5",
+                    f"--config.ppo.num_timesteps={20 * PER_ITER}")
+  assert "task learnt: exam success 1.000" in proc.stdout, proc.stdout
+  lines = [json.loads(l) for l in open(work / "metrics.jsonl")]
+  assert lines[-1]["exam/success"] == 1.0
+  summary = json.loads((work / "summary.json").read_text())
+  assert summary["env_steps"] == PER_ITER == summary["learnt_at_env_steps"]
+  assert summary["exam_success"] == 1.0
+  assert (work / "policy" / "meta.json").is_file()
+
+
 def test_resampled_levels_come_from_the_saved_envs():
   from quadchair import curriculum  # pylint: disable=import-outside-toplevel
 
@@ -353,6 +374,11 @@ def test_bare_preset_and_dotted_overrides():
          "curriculum.min_episodes=500"),
         (["--config.train.stop_top_success=1.5"],
          "train.stop_top_success=1.5"),
+        (["--config.train.stop_exam_success=0.9"], "needs exams"),
+        (["--config=ascent", "--config.env.curriculum.kick_levels=2"],
+         "exams would never start"),
+        (["--config.train.exam_every_steps=1000",
+          "--config.train.exam_episodes=0"], "train.exam_episodes=0"),
     ],
 )
 def test_bad_input_is_one_line(argv, message, capsys, monkeypatch):

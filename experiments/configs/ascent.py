@@ -13,10 +13,15 @@ experiments/learnability/README.md:
   a level is passed once 80 % of its last ~200 episodes, over all envs,
   succeed, and each reset draws its level mostly at the lowest level not
   passed, so the env steps to the full stair do not grow with the env
-  count (experiments/scale/); the run stops once the top level's training
-  success holds 0.85 for 5 iterations (the top level holds its spread of
-  risers and passengers: the shipped ascent was at 0.87 there, and 1.000 of
-  200 at full difficulty, when its run ended);
+  count (experiments/scale/);
+- the run stops once it passes an exam (quadchair/exam.py): every 2M env
+  steps from the curriculum's level 7 (8 cm kicks) on, 128 episodes of the
+  mean-action policy at full difficulty, judged as the evaluator judges,
+  of which 98 % must succeed (at 128 episodes the lower end of the 95 %
+  interval is then ~0.95, the paper's ascent); or once the top level's
+  training success holds 0.85 for 5 iterations, which comes much later
+  (the top level holds its spread of risers and passengers;
+  experiments/scale/README.md has both along four runs);
 - the spline TG (the authors' code's alternative to the paper's sine: a
   gentler touch-down) and one shared frequency offset (per-leg noise drifts
   the trot's phases apart);
@@ -98,6 +103,10 @@ def get_config():
   cur.top_mass_above = 23.0
   c.train.stop_top_success = 0.85
   c.train.stop_iterations = 5
+  c.train.exam_every_steps = 2_000_000  # env steps
+  c.train.exam_episodes = 128
+  c.train.exam_from_frontier = 7
+  c.train.stop_exam_success = 0.98
   ppo = c.ppo
   ppo.num_timesteps = 60_000_000  # a cap: the stop rule ends a run sooner
   ppo.num_envs = 8192

@@ -17,4 +17,8 @@ def get_config():
   c.name = "ascent_stairs"
   c.env.mix.stairs = ("straight", "steep_18", "steep_20", "narrow")
   c.env.mix.weights = (0.4, 0.2, 0.2, 0.2)
+  # The exam plays the paper's flight only, which a mix run can already do
+  # (experiments/stairs/): the top level's training success ends it instead.
+  c.train.exam_every_steps = 0
+  c.train.stop_exam_success = 0.0
   return c

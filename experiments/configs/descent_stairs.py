@@ -14,4 +14,8 @@ def get_config():
   mix = config.load_preset("ascent_stairs").env.mix
   c.env.mix.stairs = tuple(mix.stairs)
   c.env.mix.weights = tuple(mix.weights)
+  # The exam plays the paper's flight only, which a mix run can already do
+  # (experiments/stairs/): the top level's training success ends it instead.
+  c.train.exam_every_steps = 0
+  c.train.stop_exam_success = 0.0
   return c
