@@ -13,7 +13,8 @@ report under OUT/TASK/SEED/ and the table (success with its 95 % Wilson
 interval, how the failures ended, per-phase seat comfort) to
 experiments/trips.md. No number in it is typed by hand: rerun this script.
 A report already under OUT for the same export, riser, start noise,
-ramp-down and card settings is reused, so an interrupted run resumes. The
+ramp-down, card settings and trip rules (trip.RULES) is reused, so an
+interrupted run resumes. The
 trips run on this machine's process pool, or with `--executor ray` on Ray
 actors (quadchair.executor), the policy loaded once per worker; what each
 trip writes comes back here, whichever machine ran it.
@@ -97,7 +98,7 @@ def run_task(task: str, args, executor) -> tuple[list, list]:
   policy_dir = args.policies / task
   overrides = checkpoint.card_settings(policy_dir)
   key = [_stamp(policy_dir), args.spec.riser, list(args.start_noise),
-         args.settle_s, overrides]
+         args.settle_s, overrides, trip.RULES]
   if args.stairs != STRAIGHT:
     key.append(args.stairs)
   stamp = json.dumps(key)

@@ -124,6 +124,10 @@ from quadchair import supervisor  # pylint: disable=wrong-import-position
 from quadchair import suspension  # pylint: disable=wrong-import-position
 from quadchair import wheeled  # pylint: disable=wrong-import-position
 
+# What ends or passes a trip, numbered: raise it with each change to the
+# rules, so that experiments/trips.py reruns the trips it had kept (2: the
+# climb ends on a forbidden touch, as the evaluator judges it).
+RULES = 2
 PHASES = ("drive", "to_walk", "climb", "settle", "to_wheel", "drive_goal")
 MODES = {
     "wheels": ("drive", "drive_goal"),

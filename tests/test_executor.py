@@ -264,7 +264,8 @@ class _Canned(executor.Executor):
                              b"mp4" if cfg.fps else None))
 
 
-def test_trips_keep_what_comes_back_and_name_the_lost(zero_policy, tmp_path):
+def test_trips_keep_what_comes_back_and_name_the_lost(zero_policy, tmp_path,
+                                                      monkeypatch):
   trips = load_experiment("trips")
   shutil.copytree(zero_policy, tmp_path / "policies" / "ascent")
   args = argparse.Namespace(
@@ -289,3 +290,7 @@ def test_trips_keep_what_comes_back_and_name_the_lost(zero_policy, tmp_path):
   args.spec = trip.named_trip_spec(trips.STRAIGHT, 0.10)
   trips.run_task("ascent", args, again)
   assert again.asked == [1, 0, 1, 2]
+  # New trip rules: every trip again, as kept reports were judged by the old.
+  monkeypatch.setattr(trip, "RULES", trip.RULES + 1)
+  trips.run_task("ascent", args, again)
+  assert again.asked == [1, 0, 1, 2, 0, 1, 2]
