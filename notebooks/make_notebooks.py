@@ -64,8 +64,10 @@ plt.show()"""),
      "measure of progress: once envs revisit lower levels it settles below "
      "the top even at perfect success. Left: the share of envs at the top "
      "level and the top level's training success rate (the population's "
-     "table, `curriculum.Table`; the stop rule reads it), with the frontier "
-     "(the lowest level not yet passed). Middle: the share of envs on each "
+     "table, `curriculum.Table`; one stop rule reads it), the exams' success "
+     "(dots: the mean-action policy at full difficulty, judged as the "
+     "evaluator judges, `quadchair/exam.py`; the other stop rule reads "
+     "them), with the frontier (the lowest level not yet passed). Middle: the share of envs on each "
      "level. Right: each level's success rate over its recent episodes "
      "(blank until a level has one)."),
     ("code", """levels = sorted(int(k.rsplit("_L", 1)[1]) for k in rows[-1]
@@ -74,6 +76,7 @@ fig, axes = plt.subplots(1, 3, figsize=(15, 3.5))
 ax = axes[0]
 ax.plot(steps / 1e6, series("curriculum/top_share"), label="share at the top")
 ax.plot(steps / 1e6, series("curriculum/top_success"), label="top-level success")
+ax.plot(steps / 1e6, series("exam/success"), "o", label="exam success")
 ax.set_ylim(0, 1.05); ax.set_xlabel("env steps (M)"); ax.legend(loc="upper left")
 twin = ax.twinx()
 twin.plot(steps / 1e6, series("curriculum/frontier"), "k:", label="frontier")
