@@ -90,12 +90,19 @@ class Arena:
                 if stair_mix.active(c.mix) else None)
     self._start_shift = built.start_tread_shift.get(c.task, 0.0)
 
-  def flight(self, riser, rng) -> stair_mix.Draw:
-    """An episode's staircase at the curriculum's `riser` (m): drawn from
-    the mix, or the env's own staircase at that riser."""
+  def flight(self, riser, rng, kind=None) -> stair_mix.Draw:
+    """An episode's staircase at the curriculum's `riser` (m): the mix's
+    entry `kind` (drawn if None), or the env's own staircase at that
+    riser."""
     if self.mix is None:
       return self.fixed(riser)
-    return stair_mix.draw(self.mix, riser, rng)
+    return stair_mix.draw(self.mix, riser, rng, kind)
+
+  def draw_kind(self, rng) -> jax.Array:
+    """The mix's entry for an episode (0 without a mix)."""
+    if self.mix is None:
+      return jp.zeros((), jp.int32)
+    return stair_mix.draw_kind(self.mix, rng)
 
   def fixed(self, riser) -> stair_mix.Draw:
     """The env's own staircase at `riser` (m)."""

@@ -36,6 +36,13 @@ Two rules (`mode`) decide which level an episode plays:
   evidence sooner, so the env steps to full difficulty do not grow with
   the env count the way the ladder's do (tests/test_curriculum.py,
   experiments/scale/).
+
+Over a mix of staircases (`env.mix`) the frontier rule can keep one row of
+the table per staircase (`by_stairs`): each reset draws its staircase
+first and then its level from that staircase's row, so a staircase the
+policy already climbs reaches its top while a harder one still trains on
+its own lower levels, instead of every staircase waiting on the hardest
+one's share of a single top level (experiments/stairs/).
 """
 
 from typing import NamedTuple
@@ -72,6 +79,9 @@ def default_config() -> ml_collections.ConfigDict:
   c.demote_rate = 0.6  # below this a passed level is lost again
   c.review_share = 0.05  # of resets, on the passed levels below
   c.ahead_share = 0.15  # of resets, on the levels above the frontier
+  # Over a mix of staircases: one row of the table per staircase, a level
+  # drawn from the row of the staircase drawn first (frontier mode only).
+  c.by_stairs = False
   return c
 
 
@@ -140,6 +150,10 @@ def _check_frontier(c) -> None:
   for share in ("review_share", "ahead_share"):
     if not 0 <= c[share] < 1:
       raise ValueError(f"curriculum.{share}={c[share]} must lie in [0, 1)")
+  if c.by_stairs and c.mode != "frontier":
+    raise ValueError(
+        "curriculum.by_stairs keeps the frontier table per staircase: set"
+        " curriculum.mode=frontier, or by_stairs=False")
   if c.review_share + c.ahead_share >= 1:
     raise ValueError(
         f"curriculum.review_share + ahead_share = "
@@ -226,25 +240,55 @@ def max_riser(c) -> float:
 
 class Table(NamedTuple):
   """Decayed per-level outcome counts pooled over all envs, and which
-  levels the population has passed."""
+  levels the population has passed: [levels], or [staircases, levels] for
+  a table kept per staircase (`by_stairs`)."""
 
-  episodes: jax.Array  # [levels] float32
-  successes: jax.Array  # [levels] float32
-  passed: jax.Array  # [levels] float32, 1 = passed
+  episodes: jax.Array  # [(staircases,) levels] float32
+  successes: jax.Array  # [(staircases,) levels] float32
+  passed: jax.Array  # [(staircases,) levels] float32, 1 = passed
 
 
-def empty_table(c) -> Table:
-  zero = jp.zeros((num_levels(c),), jp.float32)
+def empty_table(c, rows: int = 0) -> Table:
+  """A table with no episodes: [levels], or [rows, levels] if rows > 0."""
+  zero = jp.zeros(((rows,) if rows else ()) + (num_levels(c),), jp.float32)
   return Table(zero, zero, zero)
 
 
-def counts(c, level, done, success) -> Table:
-  """This step's finished episodes per level, summed over the leading axes
-  of `level`, `done`, `success` (one entry per env); `passed` is zero."""
+def rows(table: Table) -> int:
+  """The staircases a table is kept for (0: one row for all)."""
+  return table.episodes.shape[0] if table.episodes.ndim == 2 else 0
+
+
+def row(table: Table, stairs) -> Table:
+  """The levels of staircase `stairs` (the table itself if kept for all)."""
+  if not rows(table):
+    return table
+  return jax.tree_util.tree_map(lambda x: x[stairs], table)
+
+
+def pooled(table: Table) -> Table:
+  """The per-level counts over all staircases ([levels]); `passed` where
+  every staircase passed."""
+  if not rows(table):
+    return table
+  return Table(jp.sum(table.episodes, 0), jp.sum(table.successes, 0),
+               jp.min(table.passed, 0))
+
+
+def counts(c, level, done, success, stairs=None, table_rows=0) -> Table:
+  """This step's finished episodes per level (and per staircase `stairs`
+  for a table of `table_rows` rows), summed over the leading axes of
+  `level`, `done`, `success` (one entry per env); `passed` is zero."""
   hot = jax.nn.one_hot(level, num_levels(c), dtype=jp.float32)
-  d = jp.asarray(done, jp.float32)[..., None] * hot
-  s = jp.asarray(success, jp.float32)[..., None] * d
-  axes = tuple(range(d.ndim - 1))
+  if table_rows:
+    hot = jax.nn.one_hot(stairs, table_rows, dtype=jp.float32)[..., None] * (
+        hot[..., None, :])
+  lead = jp.asarray(done).ndim
+  d = jp.asarray(done, jp.float32).reshape(
+      jp.shape(done) + (1,) * (hot.ndim - lead)) * hot
+  s = jp.asarray(success, jp.float32).reshape(
+      jp.shape(success) + (1,) * (hot.ndim - lead)) * d
+  axes = tuple(range(lead))
   episodes = jp.sum(d, axes)
   return Table(episodes, jp.sum(s, axes), jp.zeros_like(episodes))
 
@@ -265,14 +309,16 @@ def record(c, table: Table, new: Table) -> Table:
   return Table(episodes, successes, passed.astype(jp.float32))
 
 
-def share(c, tables: Table, level, done, success, axis_name=None) -> Table:
+def share(c, tables: Table, level, done, success, axis_name=None,
+          stairs=None) -> Table:
   """The level table every env of a batch carries (`tables`, [envs, ...],
-  all alike) after the episodes that ended in this step ([envs]; over
-  `axis_name`'s devices too): one population's outcomes for all resets."""
-  new = counts(c, level, done, success)
+  all alike) after the episodes that ended in this step ([envs], on
+  staircases `stairs` for a table kept per staircase; over `axis_name`'s
+  devices too): one population's outcomes for all resets."""
+  old = jax.tree_util.tree_map(lambda x: x[0], tables)
+  new = counts(c, level, done, success, stairs, rows(old))
   if axis_name is not None:
     new = jax.lax.psum(new, axis_name)
-  old = jax.tree_util.tree_map(lambda x: x[0], tables)
   table = record(c, old, new)
   return jax.tree_util.tree_map(lambda t, x: jp.broadcast_to(t, x.shape),
                                 table, tables)
@@ -286,14 +332,16 @@ def success_rate(table: Table) -> jax.Array:
 
 
 def frontier(c, table: Table) -> jax.Array:
-  """The lowest level not passed (the top once every level is)."""
+  """The lowest level not passed (the top once every level is); per
+  staircase for a table kept per staircase ([staircases])."""
   ok = table.passed > 0
-  return jp.where(jp.all(ok), num_levels(c) - 1,
-                  jp.argmin(ok)).astype(jp.int32)
+  return jp.where(jp.all(ok, -1), num_levels(c) - 1,
+                  jp.argmin(ok, -1)).astype(jp.int32)
 
 
 def level_probs(c, table: Table) -> jax.Array:
-  """[levels] probabilities of a reset's level (see the module docstring)."""
+  """[levels] probabilities of a reset's level (see the module docstring)
+  from one row of the table."""
   n = num_levels(c)
   f = frontier(c, table)
   idx = jp.arange(n)
@@ -306,10 +354,12 @@ def level_probs(c, table: Table) -> jax.Array:
           + jp.where(idx == f, 1.0 - review - ahead, 0.0))
 
 
-def draw(c, table: Table, rng) -> jax.Array:
-  """A reset's level under the frontier rule (int32)."""
-  return jax.random.choice(rng, num_levels(c),
-                           p=level_probs(c, table)).astype(jp.int32)
+def draw(c, table: Table, rng, stairs=None) -> jax.Array:
+  """A reset's level under the frontier rule (int32), from the row of
+  staircase `stairs` for a table kept per staircase."""
+  return jax.random.choice(
+      rng, num_levels(c),
+      p=level_probs(c, row(table, stairs))).astype(jp.int32)
 
 
 class State(NamedTuple):
@@ -330,13 +380,15 @@ def init(c, rng) -> State:
 
 
 def advance(c, state: State, table: Table, done, success, rng,
-            counted=True) -> State:
+            counted=True, stairs=None) -> State:
   """The state for the next episode where `done`: the ladder's move (on the
   outcomes `counted`: a staggered episode's cut is not one), or a level
-  drawn from the shared table."""
+  drawn from the shared table (from the row of the next episode's
+  staircase `stairs` where it is kept per staircase)."""
   if not c.enabled or c.mode != "frontier":
     return update(c, state, done & counted, success)
-  return state._replace(level=jp.where(done, draw(c, table, rng),
+  level = draw(c, table, rng, stairs)
+  return state._replace(level=jp.where(done, level,
                                        state.level).astype(jp.int32))
 
 

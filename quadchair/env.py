@@ -177,6 +177,10 @@ def _check_stairs(c) -> None:
         f"a {tallest:g} m riser (env.curriculum.kick_max + top_riser_above,"
         f" env.stairs.riser or env.mix.max_riser) is above the legs' reach,"
         f" env.gait.height + residual_scale = {reach:g} m: lower the riser")
+  if c.curriculum.by_stairs and not stair_mix.active(c.mix):
+    raise ValueError(
+        "env.curriculum.by_stairs keeps a table row per staircase of a mix:"
+        " name the staircases in env.mix.stairs, or set by_stairs=False")
   if stair_mix.active(c.mix) and c.physics_model == "training":
     raise ValueError(
         "env.physics_model=training plans its broadphase on one layout of"
@@ -293,6 +297,17 @@ class StairEnv:
     return self._episode_steps
 
   @property
+  def table_rows(self) -> int:
+    """Rows of the curriculum's table: one per staircase of the mix where
+    it is kept per staircase (`curriculum.by_stairs`), else 0 (one)."""
+    cc = self._config.curriculum
+    return len(tuple(self._config.mix.stairs)) if cc.by_stairs else 0
+
+  def empty_table(self) -> curriculum.Table:
+    """The curriculum table of a population with no episodes yet."""
+    return curriculum.empty_table(self._config.curriculum, self.table_rows)
+
+  @property
   def unwrapped(self):
     return self
 
@@ -342,13 +357,18 @@ class StairEnv:
 
     # Curriculum, then automatic reset of finished episodes.
     rng, key_reset = jax.random.split(info["rng"])
+    # Where the table is kept per staircase, the next staircase is drawn
+    # first and its level from that staircase's row.
+    kind = (self.arena.draw_kind(jax.random.fold_in(key_reset, 2))
+            if self.table_rows else None)
     cur = curriculum.State(info["level"], info["history"], info["count"])
     cur = curriculum.advance(c.curriculum, cur, info["cur_table"], done,
                              success, jax.random.fold_in(key_reset, 1),
-                             counted=info["cut"] == 0)
+                             counted=info["cut"] == 0, stairs=kind)
     info = {**info, "rng": rng}
     r_data, r_info, r_readings = self._reset_state(
-        key_reset, cur, active=done, lidar=False, table=info["cur_table"])
+        key_reset, cur, active=done, lidar=False, table=info["cur_table"],
+        kind=kind)
     keep = {"truncation", "time_out", "cut"}
     select = lambda a, b: jp.where(done, a, b)
     data = jax.tree_util.tree_map(select, r_data, data)
@@ -376,8 +396,11 @@ class StairEnv:
     m = state.metrics
     level = jp.round(m["episode/level"]).astype(jp.int32)  # ended episodes'
     counted = (state.done > 0) & (state.info["cut"] == 0)
+    kind = (episode_metrics.ended_stairs(self._config, m) if self.table_rows
+            else None)
     table = curriculum.share(self._config.curriculum, state.info["cur_table"],
-                             level, counted, m["episode/success"], axis_name)
+                             level, counted, m["episode/success"], axis_name,
+                             stairs=kind)
     return state.replace(info={**state.info, "cur_table": table})
 
   def stagger(self, state: State, rng: jax.Array) -> State:
@@ -428,20 +451,20 @@ class StairEnv:
     return observation.observe(self._config, self.arena, self._gait,
                                self._passenger_mass0, info, readings)
 
-  def scene_params(self, rng, cur: curriculum.State):
-    """The staircase (a stair_mix.Draw: its riser from the curriculum), the
-    goal index, passenger mass (kg) and goal distance (m) for a curriculum
-    state."""
+  def scene_params(self, rng, cur: curriculum.State, kind=None):
+    """The staircase (a stair_mix.Draw: its riser from the curriculum; the
+    mix's entry `kind`, drawn if None), the goal index, passenger mass (kg)
+    and goal distance (m) for a curriculum state."""
     cc = self._config.curriculum
     p = curriculum.sample_scene(cc, cur.level, rng)
-    flight = self.arena.flight(p.riser, jax.random.fold_in(rng, 2))
+    flight = self.arena.flight(p.riser, jax.random.fold_in(rng, 2), kind)
     return flight, curriculum.goal_index(cc, cur.level), p.mass, p.distance
 
   def initial_info(self, rng, cur, flight: stair_mix.Draw, goal_index, mass,
                    distance, readings, table=None) -> dict[str, Any]:
     """Episode-start info (also used by the CPU evaluator)."""
     if table is None:
-      table = curriculum.empty_table(self._config.curriculum)
+      table = self.empty_table()
     info = {
         **self.control_law.initial_info(readings),
         **self.judge.initial_info(readings, self._action_size),
@@ -522,12 +545,14 @@ class StairEnv:
     return data, info, self.observe(info, readings)
 
   def _reset_state(self, rng, cur: curriculum.State, active=None,
-                   lidar=True, table=None):
+                   lidar=True, table=None, kind=None):
     """A new episode's (data, info, readings); `lidar=False` leaves the
     rays to the caller (`physics.lidar`); `table`: the population's level
-    table the episode carries on (empty if None)."""
+    table the episode carries on (empty if None); `kind`: the mix's entry
+    (drawn if None)."""
     k_scene, k_start, rng = jax.random.split(rng, 3)
-    flight, goal_index, mass, distance = self.scene_params(k_scene, cur)
+    flight, goal_index, mass, distance = self.scene_params(k_scene, cur,
+                                                           kind)
     qpos = self.arena.start_qpos(k_start, flight)
     shaped = self._shaped({"stairs": flight.kind})
     if shaped:

@@ -33,8 +33,8 @@ def zeros(c: ml_collections.ConfigDict) -> dict[str, jax.Array]:
   for k in ("level", "riser", "distance", "mass"):
     m[f"curriculum/{k}"] = jp.zeros(())
   fresh = {"level": jp.zeros((), jp.int32), "stairs": jp.zeros((), jp.int32),
-           "cur_table": curriculum.empty_table(c.curriculum)}
-  m.update({k: jp.zeros(()) for k in population(c.curriculum, fresh)})
+           "cur_table": curriculum.empty_table(c.curriculum, table_rows(c))}
+  m.update({k: jp.zeros(()) for k in population(c, fresh)})
   m.update({k: jp.zeros(()) for k in staircases(c, fresh, jp.zeros(()),
                                                  jp.zeros(()))})
   m["seat/pitch"] = jp.zeros(())
@@ -68,7 +68,7 @@ def of_step(c: ml_collections.ConfigDict, info, out) -> dict[str, jax.Array]:
   m["curriculum/riser"] = info["riser"]
   m["curriculum/distance"] = info["distance"]
   m["curriculum/mass"] = info["mass"]
-  m.update(population(c.curriculum, info))
+  m.update(population(c, info))
   m.update(staircases(c, info, d, values["success"]))
   m["seat/pitch"] = out["seat_pitch"]
   m["seat/roll"] = out["seat_roll"]
@@ -86,23 +86,48 @@ def staircases(c: ml_collections.ConfigDict, info, done,
   return m
 
 
-def population(cc: ml_collections.ConfigDict, info) -> dict[str, jax.Array]:
+def table_rows(c: ml_collections.ConfigDict) -> int:
+  """Rows of the curriculum table (`StairEnv.table_rows`); `c`: the env
+  config."""
+  return len(tuple(c.mix.stairs)) if c.curriculum.by_stairs else 0
+
+
+def ended_stairs(c: ml_collections.ConfigDict, m) -> jax.Array:
+  """The mix entry of each episode that ended in a step (int32; 0 where
+  none ended), from that step's metrics `m`."""
+  kind = sum(i * m[f"stairs/{name}/episodes"]
+             for i, name in enumerate(c.mix.stairs))
+  return jp.round(kind).astype(jp.int32)
+
+
+def population(c: ml_collections.ConfigDict, info) -> dict[str, jax.Array]:
   """What a reader needs to see the curriculum work (a mean level
   saturates below the top once envs revisit lower levels): the share of
   envs on each level and at the top, the table's success rate per level
-  and at the top, its episodes at the top, and the frontier."""
+  and at the top, its episodes at the top, and the frontier. For a table
+  kept per staircase, the per-level rates pool the staircases, the
+  frontier and the top's success are the lowest staircase's (what the stop
+  rule waits on), and each staircase logs its own
+  (`curriculum/<name>/frontier`, `/top_success`)."""
+  cc = c.curriculum
   n = curriculum.num_levels(cc)
   table = info["cur_table"]
-  rate = curriculum.success_rate(table)
+  pooled = curriculum.pooled(table)
+  rate = curriculum.success_rate(pooled)
   level = info["level"]
+  frontier = curriculum.frontier(cc, table).astype(jp.float32)
+  top_rate = curriculum.success_rate(table)[..., n - 1]
   m = {
       "curriculum/top_share": (level == n - 1).astype(jp.float32),
-      "curriculum/top_success": rate[n - 1],
-      "curriculum/top_episodes": table.episodes[n - 1],
-      "curriculum/frontier": curriculum.frontier(cc, table).astype(
-          jp.float32),
+      "curriculum/top_success": jp.min(top_rate),
+      "curriculum/top_episodes": jp.min(table.episodes[..., n - 1]),
+      "curriculum/frontier": jp.min(frontier),
   }
   for i in range(n):
     m[f"curriculum/share_L{i}"] = (level == i).astype(jp.float32)
     m[f"curriculum/success_L{i}"] = rate[i]
+  if curriculum.rows(table):
+    for i, name in enumerate(c.mix.stairs):
+      m[f"curriculum/{name}/frontier"] = frontier[i]
+      m[f"curriculum/{name}/top_success"] = top_rate[i]
   return m

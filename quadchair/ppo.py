@@ -326,7 +326,7 @@ class Trainer:
       env_state = self._reset(env_keys)
     else:  # a StairEnv's curriculum states
       if table is None:
-        table = curriculum.empty_table(self.env.config.curriculum)
+        table = self.env.empty_table()
       tables = jax.tree_util.tree_map(
           lambda t: np.broadcast_to(np.asarray(t), env_keys.shape[:2]
                                     + np.shape(t)), table)

@@ -173,10 +173,16 @@ def max_riser(e: Entries, curriculum_riser: float) -> float:
   return float(min(np.max(e.riser) * q, e.max_riser))
 
 
-def draw(e: Entries, riser, rng) -> Draw:
+def draw_kind(e: Entries, rng) -> jax.Array:
+  """An episode's entry of the mix, drawn by its weight (int32)."""
+  return jax.random.choice(rng, len(e.names),
+                           p=jp.asarray(e.probs)).astype(jp.int32)
+
+
+def draw(e: Entries, riser, rng, kind=None) -> Draw:
   """An episode's staircase at the curriculum's `riser` (m, the level's
-  difficulty; `curriculum.sample_scene`)."""
-  kind = jax.random.choice(rng, len(e.names), p=jp.asarray(e.probs))
+  difficulty; `curriculum.sample_scene`): entry `kind`, or one drawn."""
+  kind = draw_kind(e, rng) if kind is None else jp.asarray(kind, jp.int32)
   q = riser / e.kick_max
   ease = jp.clip(q, 0.0, 1.0)
   tread = e.base_tread + (jp.asarray(e.tread)[kind] - e.base_tread) * ease

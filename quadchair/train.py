@@ -515,6 +515,7 @@ def _restore(trainer, mngr, step: int, meta: dict, cfg, n_dev: int):
         f" (state layout {meta.get('state_layout')!r}); start a new --workdir"
     )
   saved_cfg = meta["config"]
+  _check_same_table(saved_cfg["env"], cfg.env)
   d_saved = meta["device_count"]
   same_envs = (saved_cfg["ppo"]["num_envs"] == cfg.ppo.num_envs
                and d_saved == n_dev)
@@ -555,6 +556,20 @@ def _restore(trainer, mngr, step: int, meta: dict, cfg, n_dev: int):
         f"{float(np.sum(saved['curriculum_table'].episodes)):.0f} recent"
         " episodes)", flush=True)
   return ppo.strong(restarted._replace(train=train))
+
+
+def _check_same_table(saved_env, env) -> None:
+  """A saved curriculum table fits this run only if it has the same rows
+  (one, or one per staircase of the same mix)."""
+  rows = lambda e: (tuple(e["mix"]["stairs"])
+                    if e["curriculum"].get("by_stairs", False) else ())
+  if rows(saved_env) != rows(env):
+    raise checkpoint.CheckpointError(
+        "--resume: the checkpoint's curriculum table has rows"
+        f" {rows(saved_env) or '(one for all staircases)'}, this run's"
+        f" {rows(env) or '(one for all staircases)'}: resume with the saved"
+        " env.curriculum.by_stairs and env.mix.stairs, or start a new"
+        " --workdir (--init-from keeps the policy)")
 
 
 def resample_levels(levels, devices: int, per_device: int, seed: int):

@@ -254,3 +254,54 @@ def test_the_ladder_moves_only_on_counted_outcomes():
   assert int(skipped.level) == 2 and int(skipped.count) == 0
   moved = curriculum.advance(c, s, table, yes, yes, key, counted=True)
   assert int(moved.level) == 3
+
+
+# ---------------------------------------------------------------------------
+# A table kept per staircase (`by_stairs`): one row per entry of a mix.
+# ---------------------------------------------------------------------------
+
+
+def test_a_table_per_staircase_counts_each_episode_in_its_own_row():
+  c = frontier_config(by_stairs=True)
+  table = curriculum.empty_table(c, rows=3)
+  assert table.episodes.shape == (3, 10)
+  level = jp.array([0, 0, 5, 9, 9])
+  stairs = jp.array([0, 2, 2, 1, 1])
+  done = jp.array([1.0, 1.0, 1.0, 1.0, 0.0])  # the last goes on
+  success = jp.array([1.0, 0.0, 1.0, 1.0, 1.0])
+  new = curriculum.counts(c, level, done, success, stairs, table_rows=3)
+  want = np.zeros((3, 10))
+  want[0, 0] = want[2, 0] = want[2, 5] = want[1, 9] = 1.0
+  np.testing.assert_array_equal(new.episodes, want)
+  won = np.zeros((3, 10))
+  won[0, 0] = won[2, 5] = won[1, 9] = 1.0
+  np.testing.assert_array_equal(new.successes, won)
+  # `share` pools them into every env's copy of the table.
+  tables = jax.tree_util.tree_map(lambda x: jp.broadcast_to(x, (5,) + x.shape),
+                                  table)
+  shared = curriculum.share(c, tables, level, done, success, stairs=stairs)
+  np.testing.assert_array_equal(shared.episodes[4], want)
+
+
+def test_each_staircase_draws_from_its_own_frontier():
+  c = frontier_config(by_stairs=True, review_share=0.0, ahead_share=0.0)
+  n = curriculum.num_levels(c)
+  # Staircase 0 has passed every level, staircase 1 only the first three.
+  episodes = np.full((2, n), 100.0)
+  successes = np.stack([np.full(n, 100.0),
+                        np.r_[np.full(3, 100.0), np.zeros(n - 3)]])
+  t = table_of(episodes, successes, c)
+  np.testing.assert_array_equal(curriculum.frontier(c, t), [n - 1, 3])
+  keys = jax.random.split(jax.random.PRNGKey(1), 200)
+  for stairs, want in ((0, n - 1), (1, 3)):
+    levels = jax.vmap(lambda k, s=stairs: curriculum.draw(c, t, k, s))(keys)
+    assert set(np.asarray(levels).tolist()) == {want}
+  pooled = curriculum.pooled(t)
+  np.testing.assert_array_equal(pooled.episodes, np.full(n, 200.0))
+  assert float(pooled.passed[n - 1]) == 0.0  # not every staircase passed it
+
+
+def test_by_stairs_needs_the_frontier_rule():
+  c = frontier_config(by_stairs=True, mode="ladder")
+  with pytest.raises(ValueError, match="curriculum.mode=frontier"):
+    curriculum.check(c)

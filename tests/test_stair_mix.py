@@ -3,6 +3,7 @@
 import dataclasses
 
 import jax
+import jax.numpy as jp
 import ml_collections
 import numpy as np
 import pytest
@@ -218,3 +219,67 @@ def test_trainer_logs_each_staircase_share_and_success():
   assert out["episode/success"] == pytest.approx(0.5)
   assert out["reward/goal"] == pytest.approx(0.5)
   assert out["curriculum/top_episodes"] == pytest.approx(3.0)
+
+
+# ---------------------------------------------------------------------------
+# A curriculum table kept per staircase (env.curriculum.by_stairs).
+# ---------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def by_stairs_env():
+  from quadchair import env as env_lib  # pylint: disable=import-outside-toplevel
+
+  c = env_lib.default_config("ascent")
+  c.mix = _mix(("straight", "steep_20"))
+  cc = c.curriculum
+  cc.mode, cc.by_stairs = "frontier", True
+  cc.distance_levels, cc.kick_levels = 2, 2
+  cc.review_share = cc.ahead_share = 0.0  # every reset on its frontier
+  e = env_lib.StairEnv(c)
+  keys = jax.random.split(jax.random.PRNGKey(2), 16)
+  return e, jax.jit(jax.vmap(e.reset))(keys), jax.jit(jax.vmap(e.step))
+
+
+def test_each_reset_draws_the_level_from_its_staircases_row(by_stairs_env):
+  from quadchair import curriculum  # pylint: disable=import-outside-toplevel
+
+  e, state, step = by_stairs_env
+  assert state.info["cur_table"].episodes.shape == (16, 2, 4)
+  # The straight flight has passed every level, steep_20 none.
+  passed = np.zeros((2, 4), np.float32)
+  passed[0] = 1.0
+  table = curriculum.Table(jp.full((16, 2, 4), 50.0),
+                           jp.full((16, 2, 4), 50.0) * passed,
+                           jp.broadcast_to(passed, (16, 2, 4)))
+  info = {**state.info, "cur_table": table,
+          "step": state.info["limit"] - 1}  # every episode times out now
+  out = step(state.replace(info=info), jp.zeros((16, e.action_size)))
+  assert np.all(np.asarray(out.done) > 0)
+  kinds = np.asarray(out.info["stairs"])
+  assert set(kinds.tolist()) == {0, 1}
+  np.testing.assert_array_equal(np.asarray(out.info["level"]),
+                                np.where(kinds == 0, 3, 0))
+  # The ended episodes (all on level 0, from the empty table at reset)
+  # land in the rows of the staircases they played.
+  shared = np.asarray(e.share_curriculum(out).info["cur_table"].episodes[0])
+  assert set(np.asarray(state.info["level"]).tolist()) == {0}
+  played = np.bincount(np.asarray(state.info["stairs"]), minlength=2)
+  want = np.full((2, 4), 50.0)
+  want[:, 0] = 50.0 * (1 - 1 / e.config.curriculum.memory) ** played + played
+  np.testing.assert_allclose(shared, want, rtol=1e-5)
+  metrics = out.metrics
+  assert "curriculum/steep_20/frontier" in metrics
+  np.testing.assert_array_equal(np.asarray(metrics["curriculum/frontier"]),
+                                0.0)  # the lowest staircase's
+  np.testing.assert_array_equal(
+      np.asarray(metrics["curriculum/straight/frontier"]), 3.0)
+
+
+def test_by_stairs_without_a_mix_is_refused():
+  from quadchair import env as env_lib  # pylint: disable=import-outside-toplevel
+
+  c = env_lib.default_config("ascent")
+  c.curriculum.mode, c.curriculum.by_stairs = "frontier", True
+  with pytest.raises(ValueError, match="env.mix.stairs"):
+    env_lib.check_config(c)

@@ -306,6 +306,23 @@ def test_resampled_levels_come_from_the_saved_envs():
   assert not got.history.any() and not got.count.any()
 
 
+def test_a_table_kept_per_staircase_resumes_only_with_the_same_rows():
+  env = config_lib.base_config("ascent").env
+  env.mix.stairs = ("straight", "steep_20")
+  env.curriculum.mode = "frontier"
+  env.curriculum.by_stairs = True
+  saved = env.to_dict()
+  train._check_same_table(saved, env)  # the same rows: fine
+  other = env.to_dict()
+  other["mix"]["stairs"] = ("straight", "narrow")
+  with pytest.raises(checkpoint.CheckpointError, match="by_stairs"):
+    train._check_same_table(saved, other)
+  one = env.to_dict()
+  one["curriculum"]["by_stairs"] = False
+  with pytest.raises(checkpoint.CheckpointError, match="one for all"):
+    train._check_same_table(one, env)
+
+
 # ----------------------------------------------------------------- config --
 
 

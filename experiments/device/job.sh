@@ -19,7 +19,8 @@
 # side, e.g. TASKS="ascent_a ascent_b" EXTRA_a=... EXTRA_b=...), resuming
 # from .device_carry/TASK_TAG.tgz or else TASK.tgz, and packs TASK_TAG.tgz;
 # where experiments/configs/TASK_TAG.py exists (ascent_stairs), that preset
-# trains instead, with the overrides in $EXTRA_TASK_TAG.
+# trains instead, with the overrides in $EXTRA_TASK_TAG, and PRESET_TAG
+# (ascent_stairs_b) trains such a preset with the overrides in $EXTRA_TAG.
 # CPU test: DEVICE_JOB_CPU=1 skips the wheel install; RUNS and CARRY
 # replace ./runs and ./.device_carry (see tests/test_device_job.py).
 set -uo pipefail
@@ -65,6 +66,9 @@ for task in "${tasks[@]}"; do
   if [[ -f "experiments/configs/$task.py" ]]; then
     preset=$task  # a preset of its own (e.g. ascent_stairs)
     var="EXTRA_$task"; read -r -a extra <<< "${!var:-}"
+  elif [[ "$task" == *_*_* && -f "experiments/configs/${task%_*}.py" ]]; then
+    preset=${task%_*}  # such a preset with a tag (ascent_stairs_TAG)
+    var="EXTRA_${task##*_}"; read -r -a extra <<< "${!var:-}"
   elif [[ "$task" == *_* ]]; then
     var="EXTRA_${task#*_}"; read -r -a extra <<< "${!var:-}"
   fi
