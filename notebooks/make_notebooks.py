@@ -92,6 +92,29 @@ axes[2].set_ylim(0, 1.05); axes[2].set_xlabel("env steps (M)")
 axes[2].set_ylabel("success rate"); axes[2].legend(fontsize=7, ncol=2)
 fig.tight_layout()
 plt.show()"""),
+    ("markdown", "## Per staircase\n\nA run over a mix of staircases whose "
+     "table is kept per staircase (`env.curriculum.by_stairs`): each "
+     "staircase's frontier (left) and its top level's training success "
+     "(right). The run's own frontier and top success above are the lowest "
+     "staircase's."),
+    ("code", """names = sorted(k.split("/")[1] for k in rows[-1]
+               if k.startswith("curriculum/") and k.endswith("/frontier")
+               and k.count("/") == 2)
+if not names:
+    print("one table for all staircases (no env.curriculum.by_stairs)")
+else:
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.5))
+    for name in names:
+        axes[0].plot(steps / 1e6, series(f"curriculum/{name}/frontier"),
+                     label=name)
+        axes[1].plot(steps / 1e6, series(f"curriculum/{name}/top_success"),
+                     label=name)
+    axes[0].set_ylabel("frontier level"); axes[1].set_ylim(0, 1.05)
+    axes[1].set_ylabel("top-level success")
+    for ax in axes:
+        ax.set_xlabel("env steps (M)"); ax.legend(fontsize=7)
+    fig.tight_layout()
+    plt.show()"""),
 ]
 
 ROLLOUT = [
