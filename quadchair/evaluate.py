@@ -122,6 +122,7 @@ def env_config(meta: dict, sc: Scenario):
   env.physics_model = "full"
   cur = env.curriculum
   cur.enabled = False
+  cur.by_stairs = False  # no table: no rows per staircase
   env.mix.stairs = ()  # one staircase: the trained one, or --stairs
   env.mix.weights = ()
   if sc.stairs is not None:

@@ -267,6 +267,10 @@ def env_config(task: str, spec: stairs.StairSpec, base=None,
   # As the evaluator judges: a trunk, chair or passenger touch, or a leg on
   # a wall, ends the climb (the walls are no MuJoCo contacts).
   c.termination.touch = True
+  # One staircase, the trip's, whatever mix the policy was trained on.
+  c.mix.stairs = ()
+  c.mix.weights = ()
+  c.curriculum.by_stairs = False
   c.stairs = ml_collections.ConfigDict(dict(vars(spec)))
   c.stairs.max_riser = max(c.stairs.max_riser,
                            curriculum.max_riser(c.curriculum)

@@ -1,5 +1,6 @@
 """The CPU MuJoCo evaluator (issue 6) and the MJX/CPU agreement."""
 
+import copy
 import json
 import math
 import types
@@ -425,6 +426,19 @@ def test_a_named_staircase_replaces_the_trained_one(zero_policy, reports):
   _, ran = reports["stairs"]
   assert ran["staircase"]["kind"] == "straight"
   assert ran["staircase"]["pitch_deg"] == pytest.approx(21.8, abs=0.05)
+
+
+def test_a_policy_trained_on_a_mix_is_judged_on_one_staircase(zero_policy):
+  from quadchair import checkpoint  # pylint: disable=import-outside-toplevel
+
+  meta = copy.deepcopy(checkpoint.load_policy(zero_policy)[2])
+  meta["config"]["env"]["mix"]["stairs"] = ("straight", "steep_20")
+  meta["config"]["env"]["mix"]["weights"] = (0.5, 0.5)
+  meta["config"]["env"]["curriculum"]["by_stairs"] = True
+  env = evaluate.env_config(meta, evaluate.Scenario("ascent",
+                                                    stairs="narrow"))
+  assert tuple(env.mix.stairs) == () and not env.curriculum.by_stairs
+  env_lib.check_config(env)  # what StairEnv checks: no mix left behind
 
 
 @pytest.mark.parametrize("changes, message", [

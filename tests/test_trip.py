@@ -535,6 +535,14 @@ def test_cli_does_not_call_its_own_errors_bad_input(zero_policy, tmp_path,
                "--out", str(tmp_path), "--no-video"])
 
 
+def test_a_policy_trained_on_a_mix_trips_on_the_trips_staircase():
+  base = config_lib.load_preset("ascent_stairs").env
+  base.curriculum.by_stairs = True
+  c = trip.env_config("ascent", trip.named_trip_spec("l_shaped"), base)
+  assert tuple(c.mix.stairs) == () and not c.curriculum.by_stairs
+  assert c.stairs.kind == "l_shaped"
+
+
 def test_the_climb_is_judged_as_the_evaluator_judges():
   """A forbidden touch ends the trip's climb whatever training allowed: the
   walls of a turning staircase are no MuJoCo contacts, so without it a
