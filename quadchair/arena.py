@@ -98,12 +98,6 @@ class Arena:
       return self.fixed(riser)
     return stair_mix.draw(self.mix, riser, rng, kind)
 
-  def draw_kind(self, rng) -> jax.Array:
-    """The mix's entry for an episode (0 without a mix)."""
-    if self.mix is None:
-      return jp.zeros((), jp.int32)
-    return stair_mix.draw_kind(self.mix, rng)
-
   def fixed(self, riser) -> stair_mix.Draw:
     """The env's own staircase at `riser` (m)."""
     spec = self.built.spec

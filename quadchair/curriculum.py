@@ -283,11 +283,12 @@ def counts(c, level, done, success, stairs=None, table_rows=0) -> Table:
   if table_rows:
     hot = jax.nn.one_hot(stairs, table_rows, dtype=jp.float32)[..., None] * (
         hot[..., None, :])
-  lead = jp.asarray(done).ndim
-  d = jp.asarray(done, jp.float32).reshape(
-      jp.shape(done) + (1,) * (hot.ndim - lead)) * hot
-  s = jp.asarray(success, jp.float32).reshape(
-      jp.shape(success) + (1,) * (hot.ndim - lead)) * d
+  lead = jp.ndim(done)
+  # An env's outcome over its table entries (levels, or staircases x levels).
+  widen = lambda x: jp.asarray(x, jp.float32).reshape(
+      jp.shape(x) + (1,) * (hot.ndim - lead))
+  d = widen(done) * hot
+  s = widen(success) * d
   axes = tuple(range(lead))
   episodes = jp.sum(d, axes)
   return Table(episodes, jp.sum(s, axes), jp.zeros_like(episodes))

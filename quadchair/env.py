@@ -300,8 +300,7 @@ class StairEnv:
   def table_rows(self) -> int:
     """Rows of the curriculum's table: one per staircase of the mix where
     it is kept per staircase (`curriculum.by_stairs`), else 0 (one)."""
-    cc = self._config.curriculum
-    return len(tuple(self._config.mix.stairs)) if cc.by_stairs else 0
+    return episode_metrics.table_rows(self._config)
 
   def empty_table(self) -> curriculum.Table:
     """The curriculum table of a population with no episodes yet."""
@@ -359,7 +358,8 @@ class StairEnv:
     rng, key_reset = jax.random.split(info["rng"])
     # Where the table is kept per staircase, the next staircase is drawn
     # first and its level from that staircase's row.
-    kind = (self.arena.draw_kind(jax.random.fold_in(key_reset, 2))
+    kind = (stair_mix.draw_kind(self.arena.mix,
+                                jax.random.fold_in(key_reset, 2))
             if self.table_rows else None)
     cur = curriculum.State(info["level"], info["history"], info["count"])
     cur = curriculum.advance(c.curriculum, cur, info["cur_table"], done,
